@@ -1,0 +1,7 @@
+"""``python -m tetherswarm``."""
+
+import sys
+
+from tetherswarm.cli import main
+
+sys.exit(main())

@@ -1,0 +1,72 @@
+"""Command-line interface: ``tetherswarm validate | plan | run | demo | experiment | export``.
+
+Each command lives in its own module of this package and registers itself on :data:`app`.
+Errors the user can fix (:class:`~tetherswarm.errors.TetherswarmError`) are printed without a
+traceback and exit with status 2.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import sys
+
+import typer
+
+from tetherswarm.errors import TetherswarmError
+
+app = typer.Typer(
+    name="tetherswarm",
+    help="Closed-loop motion control of robotic swarms with tethers of mobile sensors.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+@app.callback()
+def _root() -> None:
+    """Closed-loop motion control of robotic swarms with tethers of mobile sensors."""
+
+
+#: Command modules, in the order their commands are listed in ``--help``.
+COMMAND_MODULES = ("demo", "validate", "plan", "run", "experiment", "export")
+
+
+def _register() -> None:
+    for name in COMMAND_MODULES:
+        qualified = f"{__name__}.{name}"
+        if importlib.util.find_spec(qualified) is not None:
+            importlib.import_module(qualified)
+
+
+def fail(message: str) -> typer.Exit:
+    """Print ``message`` to stderr and return the exit-status-2 exception to raise."""
+    typer.echo(f"error: {message}", err=True)
+    return typer.Exit(code=2)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``tetherswarm`` script."""
+    _register()
+    try:
+        app(args=argv, standalone_mode=False)
+    except TetherswarmError as exc:
+        typer.echo(f"error: {exc}", err=True)
+        return 2
+    except typer.Exit as exc:
+        return int(exc.exit_code)
+    except typer.Abort:
+        typer.echo("aborted", err=True)
+        return 130
+    except Exception as exc:  # click usage errors carry their own exit code
+        import click
+
+        if isinstance(exc, click.exceptions.ClickException):
+            exc.show()
+            return 2
+        raise
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,33 @@
+"""Parameters of the online controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from tetherswarm.estimation.types import LocalizerParams
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Settings of the three-stage controller (paper IV.B, Algorithm 1).
+
+    Parameters
+    ----------
+    max_error : float
+        ``e_mmax`` [mm]: stop correcting once the estimated motion error (eq. 18) is below.
+    max_corrections : int
+        ``n_cormax``: at most this many corrective steps per configuration.
+    localizer : LocalizerParams
+        The estimator and its options.
+    sensor_feedback : bool
+        Place sensors with local feedback (guarded drops, outward formation, sensor
+        correction against the stationary team). ``False``: purely open-loop placement.
+    max_sensor_corrections : int
+        Corrective steps of sensors that lost their predecessor, per stage.
+    """
+
+    max_error: float = 1.0
+    max_corrections: int = 5
+    localizer: LocalizerParams = field(default_factory=LocalizerParams)
+    sensor_feedback: bool = True
+    max_sensor_corrections: int = 3

@@ -1,0 +1,1 @@
+"""Geometry: SE(2) helpers, line of sight and shortest paths."""

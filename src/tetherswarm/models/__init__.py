@@ -1,0 +1,1 @@
+"""Robot models: motion (turn then straight), sensing (distance and bearing), configuration."""

@@ -1,0 +1,194 @@
+"""Differential-drive motion model: turn toward the goal, then drive straight (paper V).
+
+A command is a pair ``(turn [rad], distance [mm])`` executed from the member's *true* pose.
+Its execution is perturbed by three independent errors, each drawn once per command from a
+standard normal ``z = (z_turn, z_dist, z_drift)``:
+
+- turn error ``(k_turn * |turn| + sigma_turn0) * z_turn``;
+- distance error ``k_dist * s * z_dist`` after ``s`` mm of odometer travel;
+- heading drift ``k_drift * s * z_drift`` accumulated uniformly along the straight leg
+  (the leg is a circular arc).
+
+Because every error is a fixed multiple of the progress made, a member stopped early (a
+guarded move, an obstacle contact) has the errors of the distance it actually drove.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tetherswarm.geometry.se2 import wrap_angle
+
+FloatArray = NDArray[np.float64]
+
+#: Fraction of a command's normalised duration spent turning; the rest is the straight leg.
+TURN_FRACTION = 0.1
+
+
+@dataclass(frozen=True)
+class MotionNoise:
+    """Motion-noise parameters of DESIGN.md.
+
+    Defaults were calibrated once so that the open-loop baseline of the Table I study matches
+    the paper's open-loop swarm-motion performance (see ``docs/REPRODUCTION.md``).
+
+    Parameters
+    ----------
+    k_turn : float
+        Turn error per radian turned [rad/rad].
+    sigma_turn0 : float
+        Turn error of any command, even a zero turn [rad].
+    k_dist : float
+        Distance error per mm driven [mm/mm].
+    k_drift : float
+        Heading drift per mm driven [rad/mm].
+    """
+
+    k_turn: float = 0.05
+    sigma_turn0: float = np.deg2rad(1.0)
+    k_dist: float = 0.05
+    k_drift: float = np.deg2rad(5.0) / 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("k_turn", "sigma_turn0", "k_dist", "k_drift"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"MotionNoise.{name}: must be >= 0, got {getattr(self, name)}")
+
+    @staticmethod
+    def noiseless() -> MotionNoise:
+        """A model that executes every command exactly."""
+        return MotionNoise(0.0, 0.0, 0.0, 0.0)
+
+
+def command_to(X_GM: ArrayLike, p_G_goal: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Turn-then-straight command from poses ``X_GM (n, 3)`` to goals ``p_G_goal (n, 2)``.
+
+    Returns ``(turn, distance)``, each ``(n,)``. A zero-length move gets a zero turn.
+
+    >>> t, d = command_to([[0.0, 0.0, 0.0]], [[0.0, 10.0]])
+    >>> round(float(t[0]), 6), float(d[0])
+    (1.570796, 10.0)
+    """
+    X = np.atleast_2d(np.asarray(X_GM, dtype=float))
+    g = np.atleast_2d(np.asarray(p_G_goal, dtype=float))
+    delta = g - X[:, :2]
+    distance = np.hypot(delta[:, 0], delta[:, 1])
+    turn = np.where(
+        distance > 0.0, wrap_angle(np.arctan2(delta[:, 1], delta[:, 0]) - X[:, 2]), 0.0
+    )
+    return turn, distance
+
+
+def _advance(
+    X: FloatArray, turn_true: FloatArray, s_true: FloatArray, drift: FloatArray
+) -> FloatArray:
+    """Pose after turning by ``turn_true`` then driving an arc of length ``s_true``.
+
+    The arc turns by ``drift`` in total; its chord points half-way through the drift.
+    """
+    heading = X[:, 2] + turn_true
+    half = 0.5 * drift
+    chord = s_true * np.sinc(half / np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
+    out = np.empty_like(X)
+    out[:, 0] = X[:, 0] + chord * np.cos(heading + half)
+    out[:, 1] = X[:, 1] + chord * np.sin(heading + half)
+    out[:, 2] = wrap_angle(heading + drift)
+    return out
+
+
+@dataclass(frozen=True)
+class MotionModel:
+    """The noisy turn-then-straight motion of a member."""
+
+    noise: MotionNoise = MotionNoise()
+
+    def nominal(self, X_GM: ArrayLike, turn: ArrayLike, distance: ArrayLike) -> FloatArray:
+        """Noise-free execution: the pose a member believes it reached (dead reckoning).
+
+        >>> MotionModel().nominal([[0.0, 0.0, 0.0]], [np.pi / 2], [5.0]).round(9).tolist()
+        [[0.0, 5.0, 1.570796327]]
+        """
+        X = np.atleast_2d(np.asarray(X_GM, dtype=float))
+        t = np.asarray(turn, dtype=float).reshape(-1)
+        d = np.asarray(distance, dtype=float).reshape(-1)
+        return _advance(X, t, d, np.zeros_like(d))
+
+    def draw(self, n: int, *, rng: np.random.Generator) -> FloatArray:
+        """Standard-normal error draws ``(n, 3)`` for ``n`` commands."""
+        return rng.standard_normal((n, 3))
+
+    def turn_sigma(self, turn: ArrayLike) -> FloatArray:
+        """Standard deviation of the turn error of a commanded turn [rad]."""
+        return self.noise.k_turn * np.abs(np.asarray(turn, dtype=float)) + self.noise.sigma_turn0
+
+    def realise(
+        self,
+        X_GM: ArrayLike,
+        turn: ArrayLike,
+        odometer: ArrayLike,
+        z: ArrayLike,
+        turn_progress: ArrayLike = 1.0,
+    ) -> FloatArray:
+        """True pose after a fraction of the turn and ``odometer`` mm of the straight leg.
+
+        Parameters
+        ----------
+        X_GM : (n, 3) array_like
+            True pose at the start of the command.
+        turn : (n,) array_like
+            Commanded turn [rad].
+        odometer : (n,) array_like
+            Distance driven so far as the member's odometry counts it [mm].
+        z : (n, 3) array_like
+            The command's error draws from :meth:`draw`; zeros give the nominal motion.
+        turn_progress : float or (n,) array_like
+            Fraction of the turn completed, in ``[0, 1]``.
+        """
+        X = np.atleast_2d(np.asarray(X_GM, dtype=float))
+        t = np.asarray(turn, dtype=float).reshape(-1)
+        s = np.asarray(odometer, dtype=float).reshape(-1)
+        zz = np.atleast_2d(np.asarray(z, dtype=float))
+        f = np.broadcast_to(np.asarray(turn_progress, dtype=float), t.shape)
+        n = self.noise
+        turn_true = f * (t + self.turn_sigma(t) * zz[:, 0])
+        s_true = s * (1.0 + n.k_dist * zz[:, 1])
+        drift = n.k_drift * s * zz[:, 2]
+        return _advance(X, turn_true, np.maximum(s_true, 0.0), drift)
+
+    def sample(
+        self,
+        X_GM: ArrayLike,
+        turn: ArrayLike,
+        distance: ArrayLike,
+        *,
+        rng: np.random.Generator,
+    ) -> FloatArray:
+        """Noisy execution of whole commands from true poses ``X_GM (n, 3)``."""
+        X = np.atleast_2d(np.asarray(X_GM, dtype=float))
+        return self.realise(X, turn, distance, self.draw(len(X), rng=rng))
+
+    def covariance(self, turn: ArrayLike, distance: ArrayLike) -> FloatArray:
+        """Covariance ``(n, 3, 3)`` of the end pose of commands, to first order.
+
+        Computed in the frame aligned with the commanded heading and rotated into G by the
+        caller (:func:`tetherswarm.estimation.belief.propagate`): along-track variance from
+        the distance error, cross-track from turn error and drift.
+        """
+        t = np.asarray(turn, dtype=float).reshape(-1)
+        d = np.asarray(distance, dtype=float).reshape(-1)
+        n = self.noise
+        st = self.turn_sigma(t)
+        # Cross-track offset = d * (turn error + drift/2); heading error = turn error + drift.
+        var_along = (n.k_dist * d) ** 2
+        var_cross = (d * st) ** 2 + (0.5 * d * n.k_drift * d) ** 2
+        var_head = st**2 + (n.k_drift * d) ** 2
+        cov_cross_head = d * st**2 + 0.5 * d * (n.k_drift * d) ** 2
+        cov = np.zeros((len(t), 3, 3))
+        cov[:, 0, 0] = var_along
+        cov[:, 1, 1] = var_cross
+        cov[:, 2, 2] = var_head
+        cov[:, 1, 2] = cov[:, 2, 1] = cov_cross_head
+        return cov

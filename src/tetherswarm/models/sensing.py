@@ -1,0 +1,100 @@
+"""Distance-and-bearing sensing, eqs. (7)-(9).
+
+``expected`` is the noise-free measurement model ``h``; ``sample`` adds the noise. Planners,
+the Cramér-Rao bound and tests use ``expected``; only the simulator uses ``sample``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tetherswarm.geometry.se2 import relative_range_bearing, wrap_angle
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SensingModel:
+    """Range-limited, line-of-sight distance and bearing sensing.
+
+    Parameters
+    ----------
+    sensing_range : float
+        ``z_max`` [mm].
+    var_distance : float
+        ``sigma_int^2`` for distance [mm^2] (paper V: 2).
+    var_bearing_deg2 : float
+        ``sigma_int^2`` for bearing [deg^2] (paper V: 2).
+    dropout : float
+        Probability that a measurement that exists is not delivered (fault model).
+    outlier_fraction : float
+        Probability that a delivered measurement is an outlier (fault model).
+    outlier_scale : float
+        Outliers have ``outlier_scale`` times the nominal standard deviation.
+    """
+
+    sensing_range: float = 200.0
+    var_distance: float = 2.0
+    var_bearing_deg2: float = 2.0
+    dropout: float = 0.0
+    outlier_fraction: float = 0.0
+    outlier_scale: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not self.sensing_range > 0.0:
+            raise ValueError(f"SensingModel.sensing_range: must be > 0, got {self.sensing_range}")
+        for name in ("var_distance", "var_bearing_deg2"):
+            if not getattr(self, name) >= 0.0:
+                raise ValueError(f"SensingModel.{name}: must be >= 0")
+        for name in ("dropout", "outlier_fraction"):
+            if not 0.0 <= getattr(self, name) < 1.0:
+                raise ValueError(f"SensingModel.{name}: must be in [0, 1)")
+
+    @property
+    def sigma_distance(self) -> float:
+        """Distance noise standard deviation [mm]."""
+        return float(np.sqrt(self.var_distance))
+
+    @property
+    def sigma_bearing(self) -> float:
+        """Bearing noise standard deviation [rad].
+
+        >>> round(SensingModel().sigma_bearing, 6)
+        0.024682
+        """
+        return float(np.deg2rad(np.sqrt(self.var_bearing_deg2)))
+
+    def sigmas(self, variance_scale: ArrayLike = 1.0) -> tuple[FloatArray, FloatArray]:
+        """``(sigma_d, sigma_b)`` for measurements whose variance is scaled (landmarks)."""
+        k = np.sqrt(np.asarray(variance_scale, dtype=float))
+        return self.sigma_distance * k, self.sigma_bearing * k
+
+    def expected(self, X_GA: ArrayLike, p_GB: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """Exact ``(distance [mm], bearing [rad])`` of ``p_GB`` seen from poses ``X_GA``."""
+        return relative_range_bearing(X_GA, p_GB)
+
+    def sample(
+        self,
+        X_GA: ArrayLike,
+        p_GB: ArrayLike,
+        *,
+        rng: np.random.Generator,
+        variance_scale: ArrayLike = 1.0,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Noisy ``(distance, bearing)``: eqs. (8)-(9), plus outliers if configured."""
+        d, b = self.expected(X_GA, p_GB)
+        d = np.atleast_1d(d)
+        b = np.atleast_1d(b)
+        sd, sb = self.sigmas(variance_scale)
+        sd = np.broadcast_to(sd, d.shape)
+        sb = np.broadcast_to(sb, b.shape)
+        zd = rng.standard_normal(d.shape)
+        zb = rng.standard_normal(b.shape)
+        if self.outlier_fraction > 0.0:
+            out = rng.random(d.shape) < self.outlier_fraction
+            zd = np.where(out, zd * self.outlier_scale, zd)
+            zb = np.where(out, zb * self.outlier_scale, zb)
+        return np.maximum(d + sd * zd, 0.0), wrap_angle(b + sb * zb)

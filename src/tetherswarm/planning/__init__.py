@@ -1,0 +1,1 @@
+"""Offline tether planning (paper III.A, IV.A): formation, allocation, sensor paths."""
