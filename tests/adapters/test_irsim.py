@@ -1,0 +1,287 @@
+"""The IR-SIM backend: a SwarmIO whose truth is IR-SIM's, with our surface and sensing."""
+
+from __future__ import annotations
+
+import inspect
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import shapely
+
+from tetherswarm.adapters.irsim import (
+    MM_PER_M,
+    ROBOT_RADIUS,
+    IrSimSwarm,
+    irsim_noise_alpha,
+)
+from tetherswarm.control.interfaces import Commands, Roster, SwarmIO
+from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
+from tetherswarm.models.sensing import SensingModel
+from tetherswarm.simulation import SimulatedSwarm
+from tetherswarm.world import Landmark, Obstacle, World
+
+NOISELESS = MotionModel(MotionNoise.noiseless())
+WALL = np.array([[100.0, -50.0], [120.0, -50.0], [120.0, 50.0], [100.0, 50.0]])
+
+
+def wall_world(*, known: bool = True) -> World:
+    return World.create(
+        (-1000.0, -1000.0, 1000.0, 1000.0),
+        landmarks=(Landmark("L1", np.array([0.0, 150.0])),),
+        obstacles=(Obstacle(WALL, known=known, name="wall"),),
+    )
+
+
+def make_swarm(world, roster, X, *, motion=NOISELESS, seed=0, **kw) -> IrSimSwarm:
+    return IrSimSwarm(
+        world, roster, X, motion=motion, sensing=SensingModel(), rng=np.random.default_rng(seed),
+        **kw,
+    )  # fmt: skip
+
+
+def irsim_poses(swarm: IrSimSwarm) -> np.ndarray:
+    """Poses read straight from IR-SIM's robots [mm, rad], bypassing the adapter's copy."""
+    S = np.array([r.state[:3, 0] for r in swarm.env.robot_list])
+    return np.column_stack([S[:, :2] * MM_PER_M, S[:, 2]])
+
+
+# --- interface ----------------------------------------------------------------------------------
+
+
+def test_is_a_swarmio_with_the_simulators_constructor_and_surface():
+    swarm = make_swarm(wall_world(), Roster(2, 1), np.zeros((4, 3)))
+    assert isinstance(swarm, SwarmIO)
+    assert inspect.signature(IrSimSwarm.__init__) == inspect.signature(SimulatedSwarm.__init__)
+    public = {n for n in dir(SimulatedSwarm) if not n.startswith("_")}
+    assert public <= set(dir(swarm))
+    assert swarm.roster == Roster(2, 1)
+    with pytest.raises(ValueError, match="home-base sensor"):
+        swarm.execute(Commands([0], [0.0], [10.0]))
+
+
+def test_import_is_lazy_quiet_and_keeps_the_matplotlib_backend():
+    script = textwrap.dedent(
+        """
+        import sys
+        import matplotlib
+        matplotlib.use("svg")
+        import numpy as np
+        import tetherswarm.adapters.irsim as a
+        from tetherswarm.control.interfaces import Roster
+        from tetherswarm.models.motion import MotionModel
+        from tetherswarm.models.sensing import SensingModel
+        from tetherswarm.world import World
+        assert "irsim" not in sys.modules, "ir-sim imported eagerly"
+        a.IrSimSwarm(World.create((-100, -100, 100, 100)), Roster(1, 1), np.zeros((3, 3)),
+                     motion=MotionModel(), sensing=SensingModel(), rng=np.random.default_rng(0))
+        assert "irsim" in sys.modules
+        sys.stderr.write("backend=" + matplotlib.get_backend())
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, check=True
+    )
+    assert out.stdout == ""
+    assert out.stderr.strip().endswith("backend=svg")
+
+
+# --- motion -------------------------------------------------------------------------------------
+
+
+def test_noiseless_commands_land_on_their_goals():
+    rng = np.random.default_rng(4)
+    roster = Roster(4, 2)
+    X = np.zeros((roster.n_members, 3))
+    X[1:, :2] = rng.uniform(-300, -200, (roster.n_members - 1, 2))
+    X[1:, 2] = rng.uniform(-np.pi, np.pi, roster.n_members - 1)
+    swarm = make_swarm(World.create((-1000, -1000, 1000, 1000)), roster, X)
+    members = np.arange(1, roster.n_members)
+    for _ in range(2):  # two legs, so the second starts from IR-SIM's end of the first
+        goal = rng.uniform(-400, 400, (len(members), 2))
+        turn, dist = command_to(swarm.truth_X_GM()[members], goal)
+        ex = swarm.execute(Commands(members, turn, dist))
+        X_now = swarm.truth_X_GM()
+        # Pure turns and straight legs are exact in IR-SIM's Euler step; the last step of each
+        # leg is shortened, so what is left is rounding.
+        np.testing.assert_allclose(X_now[members, :2], goal, atol=1e-6)
+        np.testing.assert_allclose(ex.distance, dist, atol=1e-9)
+        np.testing.assert_allclose(ex.turn, turn, atol=1e-12)
+        assert not ex.guarded.any() and not ex.contact.any()
+        np.testing.assert_allclose(X_now, irsim_poses(swarm), atol=1e-9)
+    assert np.all(swarm.truth_X_GM()[0] == 0.0)  # the home base never moves
+
+
+def test_irsim_noise_matches_the_motion_model_at_the_reference_command():
+    noise = MotionNoise()
+    n = 120
+    roster = Roster(2 * n, 0)
+    X = np.zeros((roster.n_members, 3))
+    X[1:, 1] = np.arange(roster.n_robots) * 30.0  # rows of robots driving along +x
+    world = World.create((-1000, -1000, 10000, 10000))
+    swarm = make_swarm(world, roster, X, motion=MotionModel(noise), seed=11)
+    straight = np.arange(1, n + 1)
+    turning = np.arange(n + 1, 2 * n + 1)
+    d_ref, turn_ref = 250.0, np.pi / 2
+    members = np.concatenate([straight, turning])
+    turn = np.concatenate([np.zeros(n), np.full(n, turn_ref)])
+    dist = np.concatenate([np.full(n, d_ref), np.zeros(n)])
+    swarm.execute(Commands(members, turn, dist))
+    X1 = swarm.truth_X_GM()
+    # The chord of the driven path: its length error is the along-track error, up to the
+    # (small, negative) chord-versus-arc difference of the heading drift.
+    along = np.hypot(*(X1[straight, :2] - X[straight, :2]).T) - d_ref
+    drift = wrap_angle(X1[straight, 2])
+    turn_err = wrap_angle(X1[turning, 2] - turn_ref)
+    # Sample standard deviations within ~3.5 of their standard errors (1/sqrt(2n) = 6.5 %).
+    for sample, sigma in [
+        (along, noise.k_dist * d_ref),
+        (drift, noise.k_drift * d_ref),
+        (turn_err, noise.k_turn * turn_ref + noise.sigma_turn0),
+    ]:
+        assert abs(np.std(sample) / sigma - 1.0) < 0.23
+    for sample, sigma in [(drift, noise.k_drift * d_ref), (turn_err, turn_ref * noise.k_turn)]:
+        assert abs(np.mean(sample)) < 4 * sigma / np.sqrt(n)  # unbiased
+    np.testing.assert_allclose(X1[turning, :2], X[turning, :2], atol=1e-9)  # turns in place
+
+
+def test_noise_alpha_is_off_for_a_noiseless_model_and_scales_with_the_step():
+    assert irsim_noise_alpha(MotionNoise.noiseless(), step_time=0.01) == (0.0, 0.0, 0.0, 0.0)
+    a = irsim_noise_alpha(MotionNoise(), step_time=0.01)
+    b = irsim_noise_alpha(MotionNoise(), step_time=0.02)
+    # Per-step variance ~ alpha dt^2 and steps ~ 1/dt: the same total needs alpha ~ 1/dt.
+    np.testing.assert_allclose(np.array(a), 2.0 * np.array(b))
+    assert a[1] == 0.0
+
+
+def test_contact_stops_the_member_outside_the_obstacle_and_reveals_it():
+    world = wall_world(known=False)
+    roster = Roster(2, 0)
+    X = np.array([[0, 0, 0], [0.0, -200.0, 0.0], [0.0, 0.0, 0.0]])
+    swarm = make_swarm(world, roster, X)
+    ex = swarm.execute(Commands([1, 2], [0.0, 0.0], [300.0, 300.0]))
+    assert ex.contact.tolist() == [False, True]
+    assert len(ex.revealed) == 1
+    np.testing.assert_allclose(ex.revealed[0], WALL)
+    p = swarm.truth_X_GM()[2, :2]
+    gap = shapely.Polygon(WALL).distance(shapely.Point(p))
+    assert ROBOT_RADIUS - 1e-9 < gap <= ROBOT_RADIUS + swarm._guard_step
+    assert ex.distance[1] == pytest.approx(p[0])  # odometry up to where it stopped
+    assert swarm.truth_X_GM()[1, 0] == pytest.approx(300.0)  # the other passed below the wall
+    # Not stuck: it can turn away and drive off; the wall is not revealed twice.
+    ex2 = swarm.execute(Commands([2], [np.pi], [50.0]))
+    assert not ex2.contact.any() and ex2.revealed == ()
+    assert swarm.truth_X_GM()[2, 0] == pytest.approx(p[0] - 50.0)
+
+
+def test_guarded_move_stops_where_the_measured_distance_reaches_the_threshold():
+    world = World.create((-1000, -1000, 1000, 1000))
+    roster = Roster(0, 3)
+    sigma = SensingModel().sigma_distance
+    for seed in range(3):
+        swarm = make_swarm(world, roster, np.zeros((4, 3)), motion=MotionModel(), seed=seed)
+        members = np.array([1, 2, 3])
+        ex = swarm.execute(
+            Commands(
+                members, [0.0, 2.0, -2.0], [300.0, 300.0, 300.0],
+                guard_member=[0, 0, 0], guard_distance=[100.0, 60.0, 150.0],
+            )
+        )  # fmt: skip
+        assert ex.guarded.all()
+        d_true = np.hypot(*swarm.truth_X_GM()[members, :2].T)
+        # Stops at the first step whose reading reaches the threshold: never more than a few
+        # sigma below it, at most one step (plus noise) beyond it.
+        assert np.all(d_true > np.array([100.0, 60.0, 150.0]) - 5 * sigma)
+        assert np.all(d_true < np.array([100.0, 60.0, 150.0]) + 5 * sigma + 2 * swarm._guard_step)
+        assert np.all(ex.distance < 200.0)
+
+
+def test_failed_member_does_not_move():
+    swarm = make_swarm(World.create((-500, -500, 500, 500)), Roster(2, 0), np.zeros((3, 3)),
+                       motion=MotionModel())  # fmt: skip
+    swarm.fail_member(2)
+    ex = swarm.execute(Commands([1, 2], [0.3, 0.3], [80.0, 80.0]))
+    assert ex.failed.tolist() == [False, True]
+    assert ex.distance[1] == 0.0 and ex.turn[1] == 0.0
+    assert np.all(swarm.truth_X_GM()[2] == 0.0)
+    assert not swarm.truth_alive()[2]
+    assert 2 not in swarm.sense().observer and 2 not in swarm.sense().target
+
+
+def test_same_generator_same_run_different_generator_different_run():
+    def run(seed):
+        roster = Roster(3, 1)
+        swarm = make_swarm(World.create((-500, -500, 500, 500)), roster,
+                           np.zeros((5, 3)), motion=MotionModel(), seed=seed)  # fmt: skip
+        swarm.execute(Commands([1, 2, 3, 4], [0.5, 1.0, -1.0, 2.0], [60.0, 80.0, 40.0, 90.0]))
+        return swarm.truth_X_GM(), swarm.sense().distance
+
+    (Xa, da), (Xb, db), (Xc, _) = run(1), run(1), run(2)
+    np.testing.assert_array_equal(Xa, Xb)
+    np.testing.assert_array_equal(da, db)
+    assert not np.allclose(Xa, Xc)
+
+
+# --- sensing ------------------------------------------------------------------------------------
+
+
+def test_sensing_has_no_reading_beyond_range_or_through_an_obstacle():
+    world = wall_world()
+    roster = Roster(3, 2)
+    X = np.zeros((roster.n_members, 3))
+    X[1] = [50.0, 0.0, 0.0]  # near the home base, left of the wall
+    X[2] = [200.0, 0.0, np.pi]  # right of the wall: 150 mm from R1 but occluded
+    X[3] = [50.0, 160.0, 0.0]  # above the wall: sees R1 (160 mm), and R2 (212 mm: out of range)
+    X[4] = [-260.0, 0.0, 0.0]  # 310 mm from R1: out of range of everyone but S2
+    X[5] = [-120.0, 0.0, 0.0]
+    swarm = make_swarm(world, roster, X, motion=MotionModel(), seed=3)
+    # Move everyone a little, with noise, so the readings are taken at IR-SIM's poses.
+    members = np.arange(1, roster.n_members)
+    swarm.execute(Commands(members, np.full(5, 0.1), np.full(5, 5.0)))
+    P = irsim_poses(swarm)
+    z_max = swarm.sensing.sensing_range
+    region = world.region(known_only=False)
+    expected = set()
+    for i in range(roster.n_members):
+        for j in range(roster.n_members):
+            if i != j and np.hypot(*(P[i, :2] - P[j, :2])) <= z_max:
+                if region.line_of_sight(P[i, :2][None], P[j, :2][None])[0]:
+                    expected.add((i, j))
+    meas = swarm.sense()
+    got = set(zip(meas.observer.tolist(), meas.target.tolist(), strict=True))
+    assert got == expected
+    assert (1, 2) not in got and (2, 1) not in got  # occluded by the wall
+    assert (1, 4) not in got and (2, 3) not in got  # out of range
+    assert {(1, 0), (3, 1), (4, 5)} <= got
+    d_true = np.hypot(*(P[meas.observer, :2] - P[meas.target, :2]).T)
+    assert np.all(np.abs(meas.distance - d_true) < 5 * swarm.sensing.sigma_distance)
+    # Landmark L1 at (0, 150): in view of the home base, R1 and R3; R2 is out of range.
+    lm_seen = set(meas.lm_observer.tolist())
+    d_lm = np.hypot(*(P[:, :2] - world.p_GL[0]).T)
+    vis_lm = region.line_of_sight(P[:, :2], np.broadcast_to(world.p_GL[0], (len(P), 2)))
+    assert lm_seen == set(np.flatnonzero((d_lm <= z_max) & vis_lm).tolist())
+    assert 2 not in lm_seen and {0, 1, 3} <= lm_seen
+
+
+def test_connectivity_is_sampled_along_the_move_and_sees_the_chain_break():
+    world = World.create((-1000, -1000, 1000, 1000))
+    roster = Roster(1, 1)
+    X = np.array([[0.0, 0.0, 0.0], [150.0, 0.0, 0.0], [100.0, 0.0, 0.0]])
+    swarm = make_swarm(world, roster, X, samples_per_command=10, record_frames=True)
+    # S1 is the tether's only node; R1 drives away from it, so the chain breaks mid-move.
+    swarm.execute(
+        Commands([1], [0.0], [200.0], stage="initial", configuration=3,
+                 connectivity_point="L0", chain=(2,))
+    )  # fmt: skip
+    samples = swarm.log.connectivity
+    assert 10 <= len(samples) <= 11
+    assert all(s.stage == "initial" and s.configuration == 3 for s in samples)
+    flags = [s.connected for s in samples]
+    assert flags[0] and not flags[-1]
+    assert flags == sorted(flags, reverse=True)  # connected, then broken for good
+    assert swarm.log.connectivity_fraction(3) == pytest.approx(np.mean(flags))
+    assert len(swarm.log.frames) == 1 + len(samples)
+    np.testing.assert_allclose(swarm.log.frames[-1][2], swarm.truth_X_GM())
