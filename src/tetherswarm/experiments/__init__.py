@@ -1,0 +1,1 @@
+"""Experiments: scenario files, single runs scored against the truth, Monte Carlo studies."""
