@@ -155,7 +155,7 @@ class World:
         raise KeyError(landmark_id)
 
     def region(self, *, known_only: bool) -> Region:
-        """The obstacle region: all obstacles (the truth) or only the known ones (the map)."""
+        """Return the obstacle region: all obstacles (the truth) or the known ones (the map)."""
         key = "known" if known_only else "all"
         if key not in self._cache:
             polys = [o.vertices for o in self.obstacles if o.known or not known_only]
@@ -163,7 +163,7 @@ class World:
         return self._cache[key]
 
     def known(self) -> World:
-        """The world as the planner sees it: unknown obstacles removed."""
+        """Return the world as the planner sees it: unknown obstacles removed."""
         return World(
             bounds=self.bounds,
             landmarks=self.landmarks,
@@ -179,7 +179,7 @@ class World:
         return World(bounds=self.bounds, landmarks=self.landmarks, obstacles=obstacles)
 
     def with_obstacles(self, extra: tuple[Obstacle, ...]) -> World:
-        """The same world with further (known) obstacles added."""
+        """Return the same world with further (known) obstacles added."""
         return World(
             bounds=self.bounds, landmarks=self.landmarks, obstacles=self.obstacles + extra
         )

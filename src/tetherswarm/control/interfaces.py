@@ -210,7 +210,8 @@ class Measurements:
 
     def involving(self, members: ArrayLike) -> Measurements:
         """Only the readings whose observer and target are all in ``members``."""
-        keep = np.zeros(int(max(self.observer.max(initial=0), self.target.max(initial=0))) + 1, bool)
+        n = int(max(self.observer.max(initial=0), self.target.max(initial=0))) + 1
+        keep = np.zeros(n, dtype=bool)
         m = np.asarray(members, dtype=np.int64)
         keep[m[m < len(keep)]] = True
         inter = keep[self.observer] & keep[self.target]

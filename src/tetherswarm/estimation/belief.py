@@ -33,7 +33,7 @@ class Belief:
 
     @staticmethod
     def exact(X_GM: ArrayLike) -> Belief:
-        """A belief equal to known poses (t = 0: beliefs equal the truth)."""
+        """Return a belief equal to known poses (t = 0: beliefs equal the truth)."""
         X = np.array(X_GM, dtype=float)
         n = len(X)
         return Belief(X, np.zeros((n, 3, 3)), np.zeros(n))
@@ -46,7 +46,10 @@ class Belief:
     def replace(
         self, members: ArrayLike, X_GM: ArrayLike, cov: ArrayLike | None = None
     ) -> Belief:
-        """A belief with some members set to new poses (and covariances); their odometer reset."""
+        """Return the belief with some members set to new poses (and covariances).
+
+        Their odometers (:attr:`moved`) are reset to zero.
+        """
         m = np.asarray(members, dtype=np.int64)
         X = self.X_GM.copy()
         P = self.cov.copy()

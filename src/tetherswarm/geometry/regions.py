@@ -43,7 +43,7 @@ class Region:
         (n,) bool ndarray
 
         >>> r = Region([[(0, 0), (1, 0), (1, 1), (0, 1)]])
-        >>> r.line_of_sight([[-1, 0.5], [-1, -1]], [[2, 0.5], [2, 2]]).tolist()
+        >>> r.line_of_sight([[-1, 0.5], [-1, -1]], [[2, 0.5], [2, -1]]).tolist()
         [False, True]
         """
         a = np.atleast_2d(np.asarray(p_a, dtype=float))
@@ -68,7 +68,8 @@ class Region:
     def contains_interior(self, p: ArrayLike) -> NDArray[np.bool_]:
         """Whether each point lies strictly inside the region (not on its boundary).
 
-        >>> Region([[(0, 0), (1, 0), (1, 1), (0, 1)]]).contains_interior([[0.5, 0.5], [1, 0.5]]).tolist()
+        >>> square = Region([[(0, 0), (1, 0), (1, 1), (0, 1)]])
+        >>> square.contains_interior([[0.5, 0.5], [1, 0.5]]).tolist()
         [True, False]
         """
         pts = np.atleast_2d(np.asarray(p, dtype=float))

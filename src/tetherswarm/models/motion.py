@@ -59,7 +59,7 @@ class MotionNoise:
 
     @staticmethod
     def noiseless() -> MotionNoise:
-        """A model that executes every command exactly."""
+        """Return noise parameters that execute every command exactly."""
         return MotionNoise(0.0, 0.0, 0.0, 0.0)
 
 
@@ -121,7 +121,7 @@ class MotionModel:
         return rng.standard_normal((n, 3))
 
     def turn_sigma(self, turn: ArrayLike) -> FloatArray:
-        """Standard deviation of the turn error of a commanded turn [rad]."""
+        """Return the standard deviation of the turn error of a commanded turn [rad]."""
         return self.noise.k_turn * np.abs(np.asarray(turn, dtype=float)) + self.noise.sigma_turn0
 
     def realise(
@@ -132,7 +132,7 @@ class MotionModel:
         z: ArrayLike,
         turn_progress: ArrayLike = 1.0,
     ) -> FloatArray:
-        """True pose after a fraction of the turn and ``odometer`` mm of the straight leg.
+        """Return the true pose after part of the turn and ``odometer`` mm of the straight leg.
 
         Parameters
         ----------

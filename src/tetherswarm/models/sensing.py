@@ -63,7 +63,7 @@ class SensingModel:
         """Bearing noise standard deviation [rad].
 
         >>> round(SensingModel().sigma_bearing, 6)
-        0.024682
+        0.024683
         """
         return float(np.deg2rad(np.sqrt(self.var_bearing_deg2)))
 

@@ -29,7 +29,7 @@ class SwarmConfiguration:
 
     @staticmethod
     def from_global(p_GR: ArrayLike, theta_GC: float = 0.0) -> SwarmConfiguration:
-        """Configuration whose frame sits at the centroid of ``p_GR`` with heading theta."""
+        """Build the configuration whose frame sits at the centroid of ``p_GR``, heading theta."""
         p = np.asarray(p_GR, dtype=float)
         c = p.mean(axis=0)
         X_GC = np.array([c[0], c[1], theta_GC])
@@ -67,19 +67,21 @@ def random_topology(
     team is connected at z_max = 200 mm.
     """
     spacing = min_spacing
+    pts = np.empty((n_robots, 2))
     while True:
-        pts: list[FloatArray] = []
+        count = 0
         tries = 0
-        while len(pts) < n_robots and tries < max_tries:
+        while count < n_robots and tries < max_tries:
             tries += 1
             r = radius * np.sqrt(rng.random())
             a = 2 * np.pi * rng.random()
             q = np.array([r * np.cos(a), r * np.sin(a)])
-            if all(np.hypot(*(q - p)) >= spacing for p in pts):
-                pts.append(q)
-        if len(pts) == n_robots:
-            p = np.array(pts)
-            return p - p.mean(axis=0)
+            # Vectorised spacing test (a Python loop over the accepted points is quadratic).
+            if np.all(np.hypot(q[0] - pts[:count, 0], q[1] - pts[:count, 1]) >= spacing):
+                pts[count] = q
+                count += 1
+        if count == n_robots:
+            return pts - pts.mean(axis=0)
         spacing *= 0.8
 
 

@@ -1,0 +1,153 @@
+"""Motion model: exact noiseless execution, noise statistics and the first-order covariance.
+
+The simulator-level motion properties (guards, obstacle contact, members that are not
+commanded or have failed) are in ``tests/test_simulation.py``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from tetherswarm.geometry.se2 import rot2, wrap_angle
+from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
+
+coord = st.floats(-2000, 2000, allow_nan=False)
+heading = st.floats(-10, 10, allow_nan=False)
+
+SMALL = MotionNoise(
+    k_turn=0.01, sigma_turn0=np.deg2rad(0.3), k_dist=0.01, k_drift=np.deg2rad(0.5) / 100.0
+)
+
+
+def recover_errors(
+    X0: np.ndarray, turn: float, distance: float, X1: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Turn error, distance error and heading drift that turn ``X0`` into ``X1``, exactly.
+
+    The straight leg is an arc whose chord points half-way through the drift, so the chord
+    direction and the end heading separate the turn from the drift.
+    """
+    delta = X1[:, :2] - X0[:, :2]
+    chord_dir = np.arctan2(delta[:, 1], delta[:, 0])
+    drift = 2.0 * wrap_angle(X1[:, 2] - chord_dir)
+    turn_true = wrap_angle(chord_dir - 0.5 * drift - X0[:, 2])
+    s_true = np.hypot(delta[:, 0], delta[:, 1]) / np.sinc(0.5 * drift / np.pi)
+    return wrap_angle(turn_true - turn), s_true - distance, drift
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.tuples(coord, coord, heading), st.tuples(coord, coord))
+def test_noiseless_command_lands_exactly_on_goal(X, goal) -> None:
+    X0 = np.array([X])
+    g = np.array([goal])
+    turn, distance = command_to(X0, g)
+    scale = 1e-9 * max(1.0, float(np.abs(X0[0, :2]).max()), float(np.abs(g).max()))
+    model = MotionModel()  # nominal() ignores the noise
+    X1 = model.nominal(X0, turn, distance)
+    assert np.allclose(X1[:, :2], g, atol=scale)
+    # realise() with zero draws is the nominal motion, noisy parameters or not.
+    assert np.allclose(model.realise(X0, turn, distance, np.zeros((1, 3))), X1, atol=1e-9)
+    noiseless = MotionModel(MotionNoise.noiseless())
+    assert np.allclose(
+        noiseless.sample(X0, turn, distance, rng=np.random.default_rng(0)), X1, atol=1e-9
+    )
+    if distance[0] > 0:
+        # The end heading points along the move.
+        d = g[0] - X0[0, :2]
+        assert abs(wrap_angle(X1[0, 2] - np.arctan2(d[1], d[0]))) <= 1e-9
+    else:
+        assert turn[0] == 0.0 and X1[0, 2] == pytest.approx(float(wrap_angle(X0[0, 2])))
+
+
+def test_command_to_is_turn_then_distance() -> None:
+    X0 = np.array([[10.0, 20.0, np.pi / 2], [0.0, 0.0, 0.0], [5.0, 5.0, 3.0]])
+    goals = np.array([[10.0, 120.0], [-30.0, 0.0], [5.0, 5.0]])
+    turn, distance = command_to(X0, goals)
+    assert turn == pytest.approx([0.0, -np.pi, 0.0])
+    assert distance == pytest.approx([100.0, 30.0, 0.0])
+
+
+def test_partial_turn_progress_rotates_in_place() -> None:
+    model = MotionModel()
+    X0 = np.array([[5.0, -3.0, 0.2]])
+    X = model.realise(X0, [1.0], [0.0], np.zeros((1, 3)), turn_progress=0.25)
+    assert np.allclose(X, [[5.0, -3.0, 0.45]])
+
+
+def test_noise_statistics_match_the_model() -> None:
+    rng = np.random.default_rng(11)
+    model = MotionModel()  # the calibrated defaults
+    noise = model.noise
+    n = 20_000
+    turn, distance = 1.2, 250.0
+    X0 = np.tile([100.0, -50.0, 0.4], (n, 1))
+    X1 = model.sample(X0, np.full(n, turn), np.full(n, distance), rng=rng)
+    e_turn, e_dist, drift = recover_errors(X0, turn, distance, X1)
+    for err, sigma in [
+        (e_turn, noise.k_turn * abs(turn) + noise.sigma_turn0),
+        (e_dist, noise.k_dist * distance),
+        (drift, noise.k_drift * distance),
+    ]:
+        assert abs(err.mean()) <= 4 * sigma / np.sqrt(n)
+        assert abs(err.std(ddof=1) - sigma) <= 4 * sigma / np.sqrt(n)
+    # The three errors are independent.
+    corr = np.corrcoef([e_turn, e_dist, drift])
+    assert np.all(np.abs(corr[np.triu_indices(3, 1)]) <= 4 / np.sqrt(n))
+
+
+def test_early_stop_has_the_errors_of_the_distance_driven() -> None:
+    rng = np.random.default_rng(5)
+    model = MotionModel()
+    n = 200
+    X0 = rng.uniform(-100, 100, size=(n, 3))
+    turn = rng.uniform(-2, 2, size=n)
+    z = model.draw(n, rng=rng)
+    full, part = 300.0, 120.0
+    _, e_full, drift_full = recover_errors(X0, 0, 0, model.realise(X0, turn, np.full(n, full), z))
+    _, e_part, drift_part = recover_errors(X0, 0, 0, model.realise(X0, turn, np.full(n, part), z))
+    # Errors are fixed multiples of the progress: (s_true - 0) scales with the odometer.
+    assert np.allclose(e_part / e_full, part / full, rtol=1e-9)
+    assert np.allclose(drift_part, drift_full * part / full, atol=1e-12)
+
+
+def whitened(empirical: np.ndarray, model: np.ndarray) -> np.ndarray:
+    """Eigenvalues of ``L^-1 C L^-T`` for ``model = L L^T``: all 1 if the two agree."""
+    L = np.linalg.cholesky(model)
+    Li = np.linalg.inv(L)
+    return np.linalg.eigvalsh(Li @ empirical @ Li.T)
+
+
+@pytest.mark.parametrize(("turn", "distance"), [(0.8, 250.0), (-2.5, 120.0), (0.0, 300.0)])
+def test_covariance_matches_sampling_to_first_order(turn: float, distance: float) -> None:
+    rng = np.random.default_rng(3)
+    model = MotionModel(SMALL)
+    n = 20_000
+    X0 = np.tile([40.0, 30.0, -1.0], (n, 1))
+    X1 = model.sample(X0, np.full(n, turn), np.full(n, distance), rng=rng)
+    X_nom = model.nominal(X0[:1], [turn], [distance])[0]
+    # Errors in the frame of the commanded heading: along-track, cross-track, heading.
+    h = X0[0, 2] + turn
+    e = np.column_stack(
+        [(X1[:, :2] - X_nom[:2]) @ rot2(h), wrap_angle(X1[:, 2] - X_nom[2])]
+    )
+    cov = model.covariance([turn], [distance])[0]
+    assert np.allclose(cov, cov.T)
+    eig = whitened(np.cov(e.T), cov)
+    assert np.all(np.abs(eig - 1.0) <= 0.10), eig
+
+
+def test_covariance_of_a_zero_command_is_the_turn_floor() -> None:
+    cov = MotionModel().covariance([0.0], [0.0])[0]
+    expected = np.zeros((3, 3))
+    expected[2, 2] = MotionNoise().sigma_turn0**2
+    assert np.allclose(cov, expected)
+
+
+def test_noise_parameters_are_validated() -> None:
+    with pytest.raises(ValueError, match=r"^MotionNoise\.k_dist: must be >= 0, got -0\.1$"):
+        MotionNoise(k_dist=-0.1)
+    with pytest.raises(ValueError, match=r"^MotionNoise\.k_turn: must be >= 0, got nan$"):
+        MotionNoise(k_turn=float("nan"))
