@@ -49,7 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tetherswarm`` script."""
     _register()
     try:
-        app(args=argv, standalone_mode=False)
+        # Without standalone mode click returns (not raises) the code of a ``typer.Exit``.
+        result = app(args=argv, standalone_mode=False)
     except TetherswarmError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2
@@ -59,13 +60,13 @@ def main(argv: list[str] | None = None) -> int:
         typer.echo("aborted", err=True)
         return 130
     except Exception as exc:  # click usage errors carry their own exit code
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
+        # Recent typer vendors click (typer._click): its ClickException is not click's.
+        show = getattr(exc, "show", None)
+        if callable(show) and isinstance(getattr(exc, "exit_code", None), int):
+            show()
             return 2
         raise
-    return 0
+    return result if isinstance(result, int) and not isinstance(result, bool) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover
