@@ -79,6 +79,8 @@ class Tether:
         Sensor allocated to each node (0-based sensor index: 0 is ``S1``).
     length : float
         Path length ``l(H)`` [mm].
+    cost : float
+        Eq. (10): the approximate localization error ``delta(L) * l`` (nan if not computed).
     """
 
     configuration: int
@@ -89,6 +91,7 @@ class Tether:
     p_GN: FloatArray
     sensors: tuple[int, ...]
     length: float
+    cost: float = float("nan")
 
     @property
     def n_nodes(self) -> int:
@@ -117,6 +120,9 @@ class Plan:
         ``sensor_legs[s][t]``: the obstacle-free polyline from waypoint ``t`` to ``t + 1``.
     allocation_objective : float
         Eq. (4): the largest total travel of any sensor over the plan [mm].
+    formation_cost : float
+        Objective of the outer loop: the sum of eq. (10) over the final tethers (nan if not
+        computed).
     """
 
     world: World
@@ -126,13 +132,14 @@ class Plan:
     sensor_paths: FloatArray
     sensor_legs: tuple[tuple[FloatArray, ...], ...]
     allocation_objective: float
+    formation_cost: float = float("nan")
 
     def tether_indices(self, configuration: int) -> list[int]:
-        """Indices into :attr:`tethers` serving configuration ``i`` (intermediate first)."""
+        """Return the indices of the tethers serving configuration ``i`` (intermediate first)."""
         return [t for t, h in enumerate(self.tethers) if h.configuration == configuration]
 
     def final_tether(self, configuration: int) -> Tether:
-        """The final tether of configuration ``i``."""
+        """Return the final tether of configuration ``i``."""
         for h in self.tethers:
             if h.configuration == configuration and h.kind == "final":
                 return h
