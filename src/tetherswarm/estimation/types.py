@@ -29,6 +29,14 @@ class LocalizerParams:
         that did not move are not taken as exactly known (the home base is exact).
     max_iterations : int
         Iteration cap of the nonlinear solvers.
+    heading_floor : float
+        Standard deviation floor [rad] of a member's prior heading, the analogue of
+        ``prior_floor`` (default 0.5 degree): a member that has not moved since an exact or
+        estimated fix keeps a small, non-zero heading uncertainty.
+    divide_and_conquer : int
+        Target sub-swarm size of the divide-and-conquer localization of paper IV.B.3
+        (spatial sub-swarms localized locally, their leaders combining them); ``0``: off,
+        the whole team is one problem.
     """
 
     method: Literal["paper", "joint"] = "paper"
@@ -36,6 +44,24 @@ class LocalizerParams:
     huber_threshold: float = 3.0
     prior_floor: float = 0.5
     max_iterations: int = 50
+    heading_floor: float = 0.008726646259971648  # 0.5 deg
+    divide_and_conquer: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in ("paper", "joint"):
+            raise ValueError(
+                f"LocalizerParams.method: must be 'paper' or 'joint', got {self.method!r}"
+            )
+        for name in ("prior_floor", "heading_floor", "huber_threshold"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"LocalizerParams.{name}: must be > 0, got {getattr(self, name)}")
+        if self.max_iterations < 1:
+            raise ValueError("LocalizerParams.max_iterations: must be >= 1")
+        if self.divide_and_conquer < 0 or self.divide_and_conquer == 1:
+            raise ValueError(
+                "LocalizerParams.divide_and_conquer: must be 0 (off) or a sub-swarm size >= 2, "
+                f"got {self.divide_and_conquer}"
+            )
 
 
 @dataclass(frozen=True, eq=False)

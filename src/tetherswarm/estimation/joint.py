@@ -1,0 +1,586 @@
+"""Joint MAP localization of the whole team, and the sparse least-squares core it shares.
+
+The ``joint`` estimator solves one nonlinear least-squares problem over the poses
+``(x, y, theta)`` of all participating members in G:
+
+``min  1/2 sum_i |W_i (X_i - X̄_i)|^2 + 1/2 sum_m ((h_m(X) - z_m) / sigma_m)^2``
+
+where ``X̄_i`` is the dead-reckoned prior (``W_i^T W_i = P_i^-1``, the full 3x3 covariance,
+floored), and the measurements are every inter-member and member-landmark distance and
+bearing (eqs. 7-9); the home base is fixed at ``[0, 0, 0]`` and landmarks at their known
+positions. It is solved by Levenberg-Marquardt on the normal equations with a vectorised
+sparse Jacobian and a sparse LU (``scipy.sparse.linalg.splu``) — not scipy's
+``least_squares``, whose default lsmr tolerances stop early on 1,000-pose problems (DESIGN).
+Marginal covariances are the 3x3 diagonal blocks of the inverse information matrix, solved
+block-column by block-column from one factorisation.
+
+The same core (:func:`linearize`, :func:`solve`, :func:`marginal_blocks`) also solves the
+measurement-only local topology of the ``paper`` estimator (landmarks as free points, one
+member as the gauge) and gives the Fisher information of the Cramér-Rao bound.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse.csgraph import connected_components
+from scipy.sparse.linalg import splu
+
+from tetherswarm.control.interfaces import HOME, Measurements
+from tetherswarm.estimation.belief import Belief
+from tetherswarm.estimation.types import Estimate, LocalizerParams
+from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.models.sensing import SensingModel
+from tetherswarm.world import World
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+#: Problems with at most this many unknowns are solved with dense linear algebra (faster).
+DENSE_LIMIT = 240
+#: Memory budget (number of doubles) of one block of right-hand sides in marginal_blocks.
+_RHS_BUDGET = 4_000_000
+
+
+# --------------------------------------------------------------------------------------
+# Problem description
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Graph:
+    """Distance-bearing readings between pose nodes and position nodes (local indices).
+
+    Position node ``q < n_poses`` is the position of pose ``q``; ``q >= n_poses`` is point
+    ``q - n_poses`` (a landmark).
+
+    Parameters
+    ----------
+    obs : (e,) int ndarray
+        Observer pose of each reading.
+    tgt : (e,) int ndarray
+        Target position node.
+    distance, bearing : (e,) float ndarray
+        Measured distance [mm] and bearing in the observer's frame [rad].
+    sigma_d, sigma_b : (e,) float ndarray
+        Their noise standard deviations [mm], [rad].
+    """
+
+    obs: IntArray
+    tgt: IntArray
+    distance: FloatArray
+    bearing: FloatArray
+    sigma_d: FloatArray
+    sigma_b: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+
+@dataclass(frozen=True, eq=False)
+class GaussPrior:
+    """Gaussian priors on some poses: ``idx (a,)``, ``mean (a, 3)``, ``sqrt_info (a, 3, 3)``.
+
+    ``sqrt_info`` is ``W`` with ``W^T W = P^-1``; the whitened residual is ``W (X - mean)``
+    with the heading difference wrapped.
+    """
+
+    idx: IntArray
+    mean: FloatArray
+    sqrt_info: FloatArray
+
+    @staticmethod
+    def from_cov(idx: ArrayLike, mean: ArrayLike, cov: ArrayLike) -> GaussPrior:
+        """Priors from covariances ``(a, 3, 3)`` (must be positive definite)."""
+        P = np.asarray(cov, dtype=float).reshape(-1, 3, 3)
+        L = np.linalg.cholesky(P)
+        W = np.linalg.inv(L)
+        return GaussPrior(
+            np.asarray(idx, dtype=np.int64).reshape(-1),
+            np.asarray(mean, dtype=float).reshape(-1, 3),
+            W,
+        )
+
+    @staticmethod
+    def none() -> GaussPrior:
+        """No priors."""
+        return GaussPrior(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros((0, 3, 3)))
+
+
+@dataclass(frozen=True, eq=False)
+class Layout:
+    """Column of each unknown: ``pose_cols (m, 3)``, ``point_cols (k, 2)``; ``-1`` = fixed."""
+
+    pose_cols: IntArray
+    point_cols: IntArray
+    n_var: int
+
+    @staticmethod
+    def create(pose_free: ArrayLike, point_free: ArrayLike) -> Layout:
+        """Assign columns to the free coordinates (``pose_free (m,) | (m, 3)``, ``point_free``)."""
+        pf = np.asarray(pose_free, dtype=bool)
+        if pf.ndim == 1:
+            pf = np.repeat(pf[:, None], 3, axis=1)
+        qf = np.repeat(np.asarray(point_free, dtype=bool).reshape(-1)[:, None], 2, axis=1)
+        pose_cols = np.full(pf.shape, -1, dtype=np.int64)
+        point_cols = np.full(qf.shape, -1, dtype=np.int64)
+        n_pose = int(pf.sum())
+        pose_cols[pf] = np.arange(n_pose)
+        point_cols[qf] = n_pose + np.arange(int(qf.sum()))
+        return Layout(pose_cols, point_cols, n_pose + int(qf.sum()))
+
+
+@dataclass(frozen=True, eq=False)
+class Solution:
+    """Result of :func:`solve`: poses, points, information matrix at the optimum, cost."""
+
+    X: FloatArray
+    Q: FloatArray
+    info: FloatArray | sp.csc_matrix
+    cost: float
+    iterations: int
+    converged: bool
+
+
+# --------------------------------------------------------------------------------------
+# Linearisation
+# --------------------------------------------------------------------------------------
+def linearize(
+    X: FloatArray, Q: FloatArray, graph: Graph, prior: GaussPrior, layout: Layout
+) -> tuple[FloatArray, IntArray, IntArray, FloatArray, int]:
+    """Whitened residuals and Jacobian triplets at poses ``X (m, 3)`` and points ``Q (k, 2)``.
+
+    Returns
+    -------
+    r : (2e + 3a,) ndarray
+        Residuals: reading ``e`` gives rows ``2e`` (distance) and ``2e + 1`` (bearing), then
+        three rows per prior.
+    rows, cols, vals : ndarrays
+        Nonzeros of the Jacobian ``dr/dx`` over the free coordinates (no duplicates).
+    n_meas_rows : int
+        ``2e``: the rows that a robust loss may down-weight.
+    """
+    m = len(X)
+    e = len(graph)
+    pos = np.vstack([X[:, :2], Q]) if len(Q) else X[:, :2]
+    pos_cols = np.vstack([layout.pose_cols[:, :2], layout.point_cols])
+    a, q = graph.obs, graph.tgt
+    dx = pos[q, 0] - X[a, 0]
+    dy = pos[q, 1] - X[a, 1]
+    rho2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    rho = np.sqrt(rho2)
+    r_d = (rho - graph.distance) / graph.sigma_d
+    r_b = wrap_angle(np.arctan2(dy, dx) - X[a, 2] - graph.bearing) / graph.sigma_b
+    fd = 1.0 / (rho * graph.sigma_d)
+    fb = 1.0 / (rho2 * graph.sigma_b)
+    row_d = 2 * np.arange(e)
+    row_b = row_d + 1
+    ca, cq = layout.pose_cols[a], pos_cols[q]
+    rows = [
+        np.tile(row_d, 4),
+        np.tile(row_b, 5),
+    ]
+    cols = [
+        np.concatenate([ca[:, 0], ca[:, 1], cq[:, 0], cq[:, 1]]),
+        np.concatenate([ca[:, 0], ca[:, 1], ca[:, 2], cq[:, 0], cq[:, 1]]),
+    ]
+    vals = [
+        np.concatenate([-dx * fd, -dy * fd, dx * fd, dy * fd]),
+        np.concatenate([dy * fb, -dx * fb, -1.0 / graph.sigma_b, -dy * fb, dx * fb]),
+    ]
+    r = [np.stack([r_d, r_b], axis=1).reshape(-1)]
+    na = len(prior.idx)
+    if na:
+        i = prior.idx
+        err = X[i] - prior.mean
+        err[:, 2] = wrap_angle(err[:, 2])
+        r.append(np.einsum("aij,aj->ai", prior.sqrt_info, err).reshape(-1))
+        base = 2 * e + 3 * np.arange(na)
+        rows.append(
+            np.repeat(base[:, None, None] + np.arange(3)[None, :, None], 3, axis=2).reshape(-1)
+        )
+        cols.append(np.repeat(layout.pose_cols[i][:, None, :], 3, axis=1).reshape(-1))
+        vals.append(prior.sqrt_info.reshape(-1))
+    del m
+    R = np.concatenate(rows)
+    C = np.concatenate(cols)
+    V = np.concatenate(vals)
+    keep = C >= 0
+    return np.concatenate(r), R[keep], C[keep], V[keep], 2 * e
+
+
+def _huber_weights(r: FloatArray, n_meas: int, k: float | None) -> FloatArray:
+    """IRLS weights of the Huber loss on the measurement rows (priors keep weight 1)."""
+    w = np.ones(len(r))
+    if k is not None and n_meas:
+        a = np.abs(r[:n_meas])
+        w[:n_meas] = np.where(a <= k, 1.0, k / np.maximum(a, 1e-300))
+    return w
+
+
+def _cost(r: FloatArray, n_meas: int, k: float | None) -> float:
+    """Half the sum of squares, or of the Huber loss on measurement rows."""
+    if k is None or n_meas == 0:
+        return 0.5 * float(r @ r)
+    a = np.abs(r[:n_meas])
+    rho = np.where(a <= k, 0.5 * a * a, k * a - 0.5 * k * k)
+    rest = r[n_meas:]
+    return float(rho.sum()) + 0.5 * float(rest @ rest)
+
+
+def _normal_equations(
+    r: FloatArray,
+    rows: IntArray,
+    cols: IntArray,
+    vals: FloatArray,
+    n_var: int,
+    w: FloatArray,
+    dense: bool,
+) -> tuple[FloatArray | sp.csc_matrix, FloatArray]:
+    """``H = J^T diag(w) J`` and ``g = J^T diag(w) r``."""
+    sw = np.sqrt(w)
+    v = vals * sw[rows]
+    rw = r * sw
+    if dense:
+        J = np.zeros((len(r), n_var))
+        J[rows, cols] = v
+        return J.T @ J, J.T @ rw
+    Js = sp.csr_matrix((v, (rows, cols)), shape=(len(r), n_var))
+    H = (Js.T @ Js).tocsc()
+    return H, Js.T @ rw
+
+
+def _factor_solve(A: FloatArray | sp.csc_matrix, b: FloatArray) -> FloatArray:
+    if isinstance(A, np.ndarray):
+        return np.asarray(np.linalg.solve(A, b), dtype=float)
+    lu = splu(
+        A,
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    )
+    return lu.solve(b)
+
+
+def _apply(
+    X: FloatArray, Q: FloatArray, delta: FloatArray, layout: Layout
+) -> tuple[FloatArray, FloatArray]:
+    Xn = X.copy()
+    Qn = Q.copy()
+    fp = layout.pose_cols >= 0
+    Xn[fp] += delta[layout.pose_cols[fp]]
+    Xn[:, 2] = wrap_angle(Xn[:, 2])
+    if len(Q):
+        fq = layout.point_cols >= 0
+        Qn[fq] += delta[layout.point_cols[fq]]
+    return Xn, Qn
+
+
+def solve(
+    X0: ArrayLike,
+    Q0: ArrayLike,
+    graph: Graph,
+    prior: GaussPrior,
+    layout: Layout,
+    *,
+    max_iterations: int = 50,
+    huber_threshold: float | None = None,
+    tolerance: float = 1e-10,
+) -> Solution:
+    """Levenberg-Marquardt from ``X0 (m, 3)``, ``Q0 (k, 2)`` on the whitened problem.
+
+    Parameters
+    ----------
+    X0, Q0 : array_like
+        Starting poses and points (fixed coordinates keep these values).
+    graph, prior, layout :
+        The readings, the pose priors and which coordinates are unknown.
+    max_iterations : int
+        Cap on linearisations.
+    huber_threshold : float or None
+        Huber loss on the measurement rows (IRLS), in standard deviations; ``None``:
+        least squares.
+    tolerance : float
+        Stop when the relative cost decrease of an accepted step is below this, or the step
+        is below ``1e-9`` in every coordinate.
+
+    Returns
+    -------
+    Solution
+        ``info`` is the Gauss-Newton information matrix ``J^T W J`` at the optimum (dense
+        for small problems, sparse CSC otherwise).
+    """
+    X = np.array(X0, dtype=float).reshape(-1, 3)
+    Q = np.array(Q0, dtype=float).reshape(-1, 2)
+    n_var = layout.n_var
+    dense = n_var <= DENSE_LIMIT
+    k = huber_threshold
+    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout)
+    cost = _cost(r, nm, k)
+    if n_var == 0:
+        empty = np.zeros((0, 0))
+        return Solution(X, Q, empty, cost, 0, True)
+    lam = 1e-6
+    converged = False
+    it = 0
+    H, g = _normal_equations(r, rows, cols, vals, n_var, _huber_weights(r, nm, k), dense)
+    while it < max_iterations:
+        it += 1
+        if dense:
+            dH = np.diag(H).copy()
+        else:
+            dH = H.diagonal()
+        dH = np.maximum(dH, 1e-12 * max(float(dH.max()), 1.0))
+        accepted = False
+        for _ in range(12):
+            if dense:
+                A = H + np.diag(lam * dH)
+            else:
+                A = (H + sp.diags(lam * dH, format="csc")).tocsc()
+            delta = -_factor_solve(A, g)
+            Xn, Qn = _apply(X, Q, delta, layout)
+            rn, rows_n, cols_n, vals_n, _ = linearize(Xn, Qn, graph, prior, layout)
+            cost_n = _cost(rn, nm, k)
+            if np.isfinite(cost_n) and cost_n <= cost:
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted:
+            converged = True  # no descent direction left: at a (numerical) minimum
+            break
+        decrease = cost - cost_n
+        X, Q, r, rows, cols, vals, cost = Xn, Qn, rn, rows_n, cols_n, vals_n, cost_n
+        lam = max(lam * 0.1, 1e-9)
+        H, g = _normal_equations(r, rows, cols, vals, n_var, _huber_weights(r, nm, k), dense)
+        if decrease <= tolerance * max(cost, 1e-300) or float(np.abs(delta).max()) < 1e-9:
+            converged = True
+            break
+    return Solution(X, Q, H, cost, it, converged)
+
+
+def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatArray:
+    """Diagonal blocks of ``info^-1`` for the groups of columns ``cols (g, b)``.
+
+    Columns ``-1`` (fixed coordinates) get zero rows and columns in their block. Sparse
+    problems are factored once and solved for the block unit vectors in batches, so memory
+    stays bounded for thousands of members.
+
+    Returns
+    -------
+    (g, b, b) ndarray
+    """
+    cols = np.asarray(cols, dtype=np.int64)
+    g, b = cols.shape
+    out = np.zeros((g, b, b))
+    if g == 0:
+        return out
+    valid = cols >= 0
+    if isinstance(info, np.ndarray):
+        if info.size == 0:
+            return out
+        Hinv = np.linalg.inv(info)
+        c = np.where(valid, cols, 0)
+        blocks = Hinv[c[:, :, None], c[:, None, :]]
+        return np.asarray(blocks * (valid[:, :, None] & valid[:, None, :]), dtype=float)
+    n_var = info.shape[0]
+    lu = splu(
+        info.tocsc(),
+        permc_spec="MMD_AT_PLUS_A",
+        diag_pivot_thresh=0.0,
+        options={"SymmetricMode": True},
+    )
+    per = max(1, _RHS_BUDGET // max(n_var * b, 1))
+    for start in range(0, g, per):
+        sl = slice(start, min(start + per, g))
+        c = cols[sl]
+        v = valid[sl]
+        flat = c[v]
+        if len(flat) == 0:
+            continue
+        E = np.zeros((n_var, len(flat)))
+        E[flat, np.arange(len(flat))] = 1.0
+        S = lu.solve(E)  # (n_var, len(flat))
+        # position of each valid column of the batch inside S
+        pos = np.full(c.shape, -1, dtype=np.int64)
+        pos[v] = np.arange(len(flat))
+        cc = np.where(v, c, 0)
+        pp = np.where(v, pos, 0)
+        blk = S[cc[:, :, None], pp[:, None, :]]
+        out[sl] = blk * (v[:, :, None] & v[:, None, :])
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# From the SwarmIO types to a problem
+# --------------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class Prepared:
+    """A localization problem in local indices.
+
+    ``part (m,)`` are the participating member ids (the home base, if present, first);
+    ``home`` its local index or -1; ``landmarks (k,)`` the world indices of the sensed
+    landmarks (points ``0..k-1``); ``graph`` the readings among them.
+    """
+
+    part: IntArray
+    home: int
+    landmarks: IntArray
+    graph: Graph
+    n: int
+
+
+def participants(n: int, members: ArrayLike | None) -> IntArray:
+    """Sorted participating member ids; the home base always takes part (it is exact)."""
+    if members is None:
+        return np.arange(n, dtype=np.int64)
+    m = np.unique(np.asarray(members, dtype=np.int64).reshape(-1))
+    if len(m) and (m[0] < 0 or m[-1] >= n):
+        raise ValueError(f"members: ids must be in [0, {n}), got {m.tolist()}")
+    return np.union1d(m, [HOME]).astype(np.int64)
+
+
+def prepare(
+    measurements: Measurements,
+    n: int,
+    world: World,
+    sensing: SensingModel,
+    members: ArrayLike | None,
+) -> Prepared:
+    """Select the readings among participants and express them in local indices.
+
+    Readings with a non-positive or non-finite distance, or an observer equal to its
+    target, carry no usable bearing and are dropped.
+    """
+    part = participants(n, members)
+    local = np.full(n, -1, dtype=np.int64)
+    local[part] = np.arange(len(part))
+    obs, tgt = measurements.observer, measurements.target
+    if len(obs) and (obs.max() >= n or tgt.max() >= n or obs.min() < 0 or tgt.min() < 0):
+        raise ValueError(f"measurements: member ids must be in [0, {n})")
+    ok = (local[obs] >= 0) & (local[tgt] >= 0) & (obs != tgt)
+    ok &= np.isfinite(measurements.distance) & (measurements.distance > 0.0)
+    ok &= np.isfinite(measurements.bearing)
+    lo, li = measurements.lm_observer, measurements.lm_index
+    n_lm = len(world.landmarks)
+    if len(li) and (li.max() >= n_lm or li.min() < 0):
+        raise ValueError(f"measurements: landmark indices must be in [0, {n_lm})")
+    if len(lo) and (lo.max() >= n or lo.min() < 0):
+        raise ValueError(f"measurements: member ids must be in [0, {n})")
+    lok = (local[lo] >= 0) if len(lo) else np.zeros(0, bool)
+    lok &= np.isfinite(measurements.lm_distance) & (measurements.lm_distance > 0.0)
+    lok &= np.isfinite(measurements.lm_bearing)
+    used = np.unique(li[lok])
+    lm_local = np.full(max(n_lm, 1), -1, dtype=np.int64)
+    lm_local[used] = np.arange(len(used))
+    m = len(part)
+    sd, sb = sensing.sigma_distance, sensing.sigma_bearing
+    scale = np.array([lm.variance_scale for lm in world.landmarks], dtype=float)
+    lsd, lsb = sensing.sigmas(scale[li[lok]] if len(used) else np.ones(0))
+    k_in = int(ok.sum())
+    graph = Graph(
+        obs=np.concatenate([local[obs[ok]], local[lo[lok]]]),
+        tgt=np.concatenate([local[tgt[ok]], m + lm_local[li[lok]]]),
+        distance=np.concatenate([measurements.distance[ok], measurements.lm_distance[lok]]),
+        bearing=np.concatenate([measurements.bearing[ok], measurements.lm_bearing[lok]]),
+        sigma_d=np.concatenate([np.full(k_in, sd), np.broadcast_to(lsd, (int(lok.sum()),))]),
+        sigma_b=np.concatenate([np.full(k_in, sb), np.broadcast_to(lsb, (int(lok.sum()),))]),
+    )
+    home = int(local[HOME])
+    return Prepared(part, home, used.astype(np.int64), graph, n)
+
+
+def floor_cov(cov: ArrayLike, params: LocalizerParams) -> FloatArray:
+    """Prior covariances ``(a, 3, 3)`` with variance floors, made positive definite.
+
+    Each diagonal entry is raised to at least ``prior_floor^2`` (x, y) and
+    ``heading_floor^2`` (theta) by adding a non-negative diagonal, which keeps the matrix
+    positive semi-definite; then the eigenvalues of its correlation matrix are clamped at
+    ``1e-9`` so a rank-deficient motion covariance (e.g. no drift noise) stays invertible.
+    """
+    P = np.array(cov, dtype=float).reshape(-1, 3, 3)
+    P = 0.5 * (P + P.transpose(0, 2, 1))
+    floor = np.array([params.prior_floor, params.prior_floor, params.heading_floor]) ** 2
+    d = np.diagonal(P, axis1=1, axis2=2)
+    add = np.maximum(floor - d, 0.0)
+    idx = np.arange(3)
+    P[:, idx, idx] += add
+    s = np.sqrt(np.diagonal(P, axis1=1, axis2=2))
+    Cn = P / (s[:, :, None] * s[:, None, :])
+    w, V = np.linalg.eigh(Cn)
+    if np.any(w < 1e-9):
+        w = np.maximum(w, 1e-9)
+        Cn = (V * w[:, None, :]) @ V.transpose(0, 2, 1)
+        P = Cn * (s[:, :, None] * s[:, None, :])
+    return P
+
+
+def anchored(prep: Prepared) -> NDArray[np.bool_]:
+    """Which participants (local) have a measurement path to the home base or a landmark."""
+    m, k = len(prep.part), len(prep.landmarks)
+    anchor = m + k
+    g = prep.graph
+    src = [g.obs]
+    dst = [g.tgt]
+    if prep.home >= 0:
+        src.append(np.array([prep.home]))
+        dst.append(np.array([anchor]))
+    if k:
+        src.append(m + np.arange(k))
+        dst.append(np.full(k, anchor))
+    s = np.concatenate(src)
+    d = np.concatenate(dst)
+    A = sp.coo_matrix((np.ones(len(s)), (s, d)), shape=(anchor + 1, anchor + 1))
+    _, labels = connected_components(A, directed=False)
+    return labels[:m] == labels[anchor]
+
+
+def localize_joint(
+    measurements: Measurements,
+    prior: Belief,
+    world: World,
+    sensing: SensingModel,
+    params: LocalizerParams,
+    members: ArrayLike | None = None,
+) -> Estimate:
+    """Joint MAP estimate of all participating poses; see the module docstring.
+
+    Members with no measurement path to the home base or a landmark still get their MAP
+    pose given their prior and the readings among them, but are flagged
+    ``localized=False``. Non-participants are returned unchanged.
+    """
+    n = len(prior.X_GM)
+    prep = prepare(measurements, n, world, sensing, members)
+    part = prep.part
+    m = len(part)
+    free = np.ones(m, dtype=bool)
+    if prep.home >= 0:
+        free[prep.home] = False
+    X0 = prior.X_GM[part].copy()
+    if prep.home >= 0:
+        X0[prep.home] = 0.0
+    fidx = np.flatnonzero(free)
+    pri = GaussPrior.from_cov(fidx, X0[fidx], floor_cov(prior.cov[part[fidx]], params))
+    layout = Layout.create(free, np.zeros(len(prep.landmarks), dtype=bool))
+    Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
+    sol = solve(
+        X0,
+        Q,
+        prep.graph,
+        pri,
+        layout,
+        max_iterations=params.max_iterations,
+        huber_threshold=params.huber_threshold if params.robust else None,
+    )
+    blocks = marginal_blocks(sol.info, layout.pose_cols)
+    X = prior.X_GM.copy()
+    cov = prior.cov.copy()
+    X[part] = sol.X
+    cov[part] = blocks
+    loc = np.zeros(n, dtype=bool)
+    loc[part] = anchored(prep)
+    if prep.home >= 0:
+        X[HOME] = 0.0
+        cov[HOME] = 0.0
+    X[:, 2] = wrap_angle(X[:, 2])
+    return Estimate(X, cov, loc, sol.cost, sol.iterations)
