@@ -1,0 +1,151 @@
+"""``tetherswarm experiment NAME``: run (or resume) one of the paper's Monte Carlo studies."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from tetherswarm.cli import app, fail
+
+
+def _print_table(summary: dict[str, Any]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{summary['experiment']}: {summary.get('title', '')}")
+    for col in ("strategy", "configuration", "metric", "mean", "std", "99% CI of mean", "n"):
+        table.add_column(col, justify="left" if col in ("strategy", "metric") else "right")
+
+    def fmt(v: Any) -> str:
+        return "-" if v is None else f"{v:.4g}"
+
+    for r in summary["rows"]:
+        ci = r["ci99"]
+        table.add_row(
+            r["strategy"],
+            "-" if r["configuration"] is None else str(r["configuration"]),
+            r["metric"],
+            fmt(r["mean"]),
+            fmt(r["std"]),
+            "-" if ci is None else f"[{ci[0]:.4g}, {ci[1]:.4g}]",
+            str(r["n"]),
+        )
+    console = Console()
+    console.print(table)
+    for key in ("table1", "delta_overrides", "tip_error_slope_per_node", "connected_fraction"):
+        if key in summary:
+            console.print(f"{key}: {json.dumps(summary[key])}")
+
+
+@app.command()
+def experiment(
+    name: Annotated[
+        str,
+        typer.Argument(
+            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, calibrate, "
+            "or a study another module registered."
+        ),
+    ],
+    runs: Annotated[int | None, typer.Option(help="Trials (default: the paper's).")] = None,
+    seed: Annotated[int | None, typer.Option(help="Seed of the trial streams.")] = None,
+    jobs: Annotated[
+        int | None,
+        typer.Option(help="Local worker processes (default: all cores; 1: in-process)."),
+    ] = None,
+    cluster: Annotated[
+        str | None,
+        typer.Option(help="Dask scheduler address, e.g. tcp://host:8786 (cluster extra)."),
+    ] = None,
+    store: Annotated[
+        Path | None,
+        typer.Option(help="SQLite results store (default: OUT/NAME.sqlite); re-running resumes."),
+    ] = None,
+    out: Annotated[
+        Path | None,
+        typer.Option(help="Directory for summary.json and NAME.png (default: results/NAME)."),
+    ] = None,
+    estimator: Annotated[
+        str | None,
+        typer.Option(help="paper or joint (default: the study's; table1 and A1 run both)."),
+    ] = None,
+    scenario: Annotated[
+        str | None, typer.Option(help="Scenario file replacing the study's built-in one.")
+    ] = None,
+    overrides: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Scenario override key=value (repeatable)."),
+    ] = None,
+    replay: Annotated[
+        int | None,
+        typer.Option(help="Re-run trial K alone (no store written) and print its rows."),
+    ] = None,
+    progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
+    plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+) -> None:
+    """Run or resume a study; print its table, write OUT/summary.json and OUT/NAME.png."""
+    from tetherswarm.experiments.monte_carlo import (
+        StudyOptions,
+        get_study,
+        replay_trial,
+        rows_as_json,
+        run_study,
+        write_summary,
+    )
+    from tetherswarm.experiments.store import Store
+
+    options = StudyOptions(
+        runs=runs,
+        seed=seed,
+        estimator=estimator,
+        scenario=scenario,
+        overrides=tuple(overrides or ()),
+    )
+    out_dir = Path("results") / name if out is None else out
+    if name == "calibrate":
+        from tetherswarm.experiments.calibration import run_calibration
+
+        run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
+        return
+    study = get_study(name)
+    store_path = out_dir / f"{study.name}.sqlite" if store is None else store
+    if replay is not None:
+        key = None
+        stored_rows = None
+        if store_path.exists():
+            with Store.read(store_path) as db:
+                key = db.spawn_key(replay)
+                stored_rows = db.rows_of(replay) if key is not None else None
+        rows = replay_trial(study.name, replay, options, spawn_key=key)
+        text = rows_as_json(rows)
+        typer.echo(text)
+        if stored_rows is not None:
+            same = text == rows_as_json(stored_rows)
+            typer.echo(
+                f"trial {replay} (spawn key {key}) "
+                + ("matches the stored trial" if same else "DIFFERS from the stored trial"),
+                err=True,
+            )
+            if not same:
+                raise typer.Exit(code=1)
+        return
+    if runs is not None and runs < 1:
+        raise fail(f"--runs: must be >= 1, got {runs}")
+    result = run_study(
+        study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
+    )
+    _print_table(result.summary)
+    path = write_summary(result.summary, out_dir)
+    typer.echo(
+        f"{result.computed} trials computed, {result.skipped} resumed from {result.store} "
+        f"({result.executor}, {result.seconds:.1f} s"
+        + (f", {result.rate:.2f} trials/s" if result.computed else "")
+        + f"); summary: {path}"
+    )
+    if plot:
+        from tetherswarm.plotting.studies import plot_summary
+
+        png = plot_summary(result.summary, out_dir / f"{study.name}.png")
+        typer.echo(f"figure: {png}")

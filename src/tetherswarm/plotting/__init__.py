@@ -1,0 +1,1 @@
+"""Plotting: figures of plans, runs and studies (a leaf: nothing below imports it)."""

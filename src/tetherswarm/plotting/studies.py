@@ -1,0 +1,353 @@
+"""Figures of the Monte Carlo studies, drawn like the paper's (99 % confidence-interval bars).
+
+Every function takes the ``summary.json`` content of a study. :func:`plot_summary` picks the
+figure by ``summary["experiment"]`` from :data:`PLOTTERS` (a module that adds a study may add
+its figure there) and falls back to a generic per-configuration plot.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+from matplotlib.figure import Figure
+
+Summary = Mapping[str, Any]
+
+
+def _subplots(*args: Any, figsize: tuple[float, float], **kw: Any) -> tuple[Figure, Any]:
+    """Make a figure without pyplot (no global state, no display backend needed)."""
+    fig = Figure(figsize=figsize)
+    return fig, fig.subplots(*args, **kw)
+
+
+def _series(
+    summary: Summary, strategy: str, metric: str
+) -> tuple[list[float], list[float], list[tuple[float, float]]]:
+    """``(x, mean, (lower, upper) bar lengths)`` of one strategy and metric by configuration."""
+    pts = sorted(
+        (r["configuration"], r["mean"], r["ci99"])
+        for r in summary["rows"]
+        if r["strategy"] == strategy
+        and r["metric"] == metric
+        and r["configuration"] is not None
+        and r["mean"] is not None
+    )
+    x = [float(c) for c, _, _ in pts]
+    m = [float(v) for _, v, _ in pts]
+    err = [(v - ci[0], ci[1] - v) if ci else (0.0, 0.0) for _, v, ci in pts]
+    return x, m, err
+
+
+def _errorbar(ax: Any, summary: Summary, strategy: str, metric: str, **style: Any) -> bool:
+    x, m, err = _series(summary, strategy, metric)
+    if not x:
+        return False
+    yerr = [[e[0] for e in err], [e[1] for e in err]]
+    ax.errorbar(x, m, yerr=yerr, capsize=4, linestyle="none", **style)
+    return True
+
+
+def _row(summary: Summary, strategy: str, metric: str, configuration: Any = None) -> Any:
+    for r in summary["rows"]:
+        if (
+            r["strategy"] == strategy
+            and r["metric"] == metric
+            and r["configuration"] == configuration
+        ):
+            return r
+    return None
+
+
+def _caption(fig: Figure, summary: Summary) -> None:
+    fig.suptitle(summary.get("title", summary["experiment"]), fontsize=10)
+    fig.text(
+        0.99,
+        0.005,
+        f"{summary['trials']} runs, seed {summary['seed']}; bars: 99 % CI of the mean",
+        ha="right",
+        va="bottom",
+        fontsize=7,
+        color="0.4",
+    )
+
+
+def plot_fig8(summary: Summary) -> Figure:
+    """Fig. 8: motion error ``e_m1`` versus correction step (0: after the initial motion)."""
+    fig, ax = _subplots(figsize=(5.5, 4))
+    steps = sorted(
+        int(r["metric"].removeprefix("e_m_step"))
+        for r in summary["rows"]
+        if r["metric"].startswith("e_m_step") and r["strategy"] == "tether"
+    )
+    for metric, label, style in (
+        ("e_m_step", "true motion error $e_{m1}$ (17)", dict(marker="o", color="tab:red")),
+        ("e_l_step", "localization error $e_{l1}$ (6)", dict(marker="s", color="tab:blue",
+                                                             mfc="none")),
+    ):
+        xs, ms, lo, hi = [], [], [], []
+        for k in steps:
+            r = _row(summary, "tether", f"{metric}{k}", 1)
+            if r is None or r["mean"] is None:
+                continue
+            xs.append(k)
+            ms.append(r["mean"])
+            ci = r["ci99"] or [r["mean"], r["mean"]]
+            lo.append(r["mean"] - ci[0])
+            hi.append(ci[1] - r["mean"])
+        if xs:
+            ax.errorbar(xs, ms, yerr=[lo, hi], capsize=4, label=label, **style)
+    ax.set_xlabel("corrective motion step")
+    ax.set_ylabel("error [mm]")
+    ax.set_xticks(steps)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_fig11(summary: Summary) -> Figure:
+    """Fig. 11: open loop (green diamonds), initial (blue stars), corrected (red dots)."""
+    fig, ax = _subplots(figsize=(6.5, 4))
+    _errorbar(ax, summary, "open_loop", "e_m", marker="D", color="tab:green",
+              label="open-loop control")
+    _errorbar(ax, summary, "tether", "e_m_initial", marker="*", markersize=10, color="tab:blue",
+              label="closed loop, after initial motion")
+    _errorbar(ax, summary, "tether", "e_m", marker="o", color="tab:red",
+              label="closed loop, after corrections")
+    _finish_per_configuration(ax, summary)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_fig16(summary: Summary) -> Figure:
+    """Fig. 16: corrected error with static (purple) vs mobile (red) sensors; sensors used."""
+    fig, (ax, ax2) = _subplots(
+        2, 1, figsize=(6.5, 5.5), sharex=True, gridspec_kw={"height_ratios": [2.2, 1]}
+    )
+    _errorbar(ax, summary, "static", "e_m", marker="D", color="tab:purple",
+              label="static sensors")
+    _errorbar(ax, summary, "tether", "e_m", marker="o", color="tab:red", label="mobile sensors")
+    _finish_per_configuration(ax, summary, xlabel=False)
+    for offset, strategy, color in ((-0.18, "static", "tab:purple"), (0.18, "tether", "tab:red")):
+        x, m, _ = _series(summary, strategy, "sensors_used")
+        if x:
+            ax2.bar([v + offset for v in x], m, width=0.34, color=color, alpha=0.7,
+                    label=strategy)
+    ax2.set_ylabel("sensors used")
+    ax2.set_xlabel("configuration number")
+    ax2.grid(alpha=0.3, axis="y")
+    _caption(fig, summary)
+    return fig
+
+
+def _finish_per_configuration(ax: Any, summary: Summary, xlabel: bool = True) -> None:
+    ys = [r["mean"] for r in summary["rows"] if r["metric"].startswith("e_m") and r["mean"]]
+    if ys and max(ys) / max(min(ys), 1e-9) > 50:
+        ax.set_yscale("log")
+    else:
+        ax.set_ylim(bottom=0)
+    configs = sorted(
+        {r["configuration"] for r in summary["rows"] if r["configuration"] is not None}
+    )
+    ax.set_xticks(configs)
+    if xlabel:
+        ax.set_xlabel("configuration number")
+    ax.set_ylabel("swarm-motion error $e_{mi}$ [mm]")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+
+
+#: Table I of the paper: strategy -> (sample mean, sample std, 99 % CI of the mean).
+PAPER_TABLE1 = {
+    "closed_loop": (0.074, 0.037, (0.070, 0.078)),
+    "open_loop": (0.659, 0.436, (0.608, 0.709)),
+}
+
+
+def plot_table1(summary: Summary) -> Figure:
+    """Table I as a figure: ``p_m`` per strategy with 99 % CIs, the paper's values beside."""
+    fig, ax = _subplots(figsize=(6.5, 4))
+    rows = [r for r in summary["rows"] if r["metric"] == "p_m" and r["mean"] is not None]
+    for k, r in enumerate(rows):
+        ci = r["ci99"] or [r["mean"], r["mean"]]
+        ax.errorbar([k], [r["mean"]], yerr=[[r["mean"] - ci[0]], [ci[1] - r["mean"]]],
+                    marker="o", capsize=6, color="tab:red" if r["strategy"] != "open_loop"
+                    else "tab:green", label="ours" if k == 0 else None)
+        paper = PAPER_TABLE1["open_loop" if r["strategy"] == "open_loop" else "closed_loop"]
+        ax.errorbar([k + 0.2], [paper[0]], yerr=[[paper[0] - paper[2][0]], [paper[2][1] -
+                    paper[0]]], marker="s", mfc="none", capsize=6, color="0.35",
+                    label="paper (Table I)" if k == 0 else None)
+    ax.set_xticks(range(len(rows)), [r["strategy"] for r in rows], fontsize=8)
+    ax.set_ylabel("swarm-motion performance $p_m$ (19)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def _crlb_line(ax: Any, summary: Summary, strategy: str, x_of: Mapping[Any, float],
+               **style: Any) -> None:
+    pts = sorted(
+        (x_of[r["configuration"]], r["value"])
+        for r in summary.get("rms", [])
+        if r["strategy"] == strategy and r["metric"] == "crlb_rms" and r["value"] is not None
+        and r["configuration"] in x_of
+    )
+    if pts:
+        ax.plot(*zip(*pts, strict=True), **style)
+
+
+def _distances(summary: Summary, strategy: str) -> dict[Any, float]:
+    return {
+        r["configuration"]: r["mean"]
+        for r in summary["rows"]
+        if r["strategy"] == strategy and r["metric"] == "distance"
+    }
+
+
+def _distance_series(summary: Summary, strategy: str, metric: str) -> tuple[Any, Any, Any]:
+    dist = _distances(summary, strategy)
+    x, m, err = [], [], []
+    for r in summary["rows"]:
+        if r["strategy"] == strategy and r["metric"] == metric and r["mean"] is not None:
+            ci = r["ci99"] or [r["mean"], r["mean"]]
+            x.append(dist.get(r["configuration"], r["configuration"]))
+            m.append(r["mean"])
+            err.append((r["mean"] - ci[0], ci[1] - r["mean"]))
+    return x, m, [[e[0] for e in err], [e[1] for e in err]]
+
+
+_EST_STYLE = {"paper": dict(marker="o", color="tab:red"), "joint": dict(marker="^",
+              color="tab:blue")}
+
+
+def _connected_note(ax: Any, summary: Summary, strategy: str) -> None:
+    r = _row(summary, strategy, "connected")
+    if r is not None and r["mean"] is not None:
+        ax.text(0.01, 0.01, f"chain connected in {r['mean']:.0%} of trials; solid: those only",
+                transform=ax.transAxes, va="bottom", fontsize=7)
+
+
+def plot_a1_length(summary: Summary) -> Figure:
+    """Fig. A1(a): error of each sensor versus its distance to the home base."""
+    fig, ax = _subplots(figsize=(5.5, 4))
+    for est in summary["settings"]["estimators"]:
+        x, m, yerr = _distance_series(summary, est, "e_l")
+        ax.errorbar(x, m, yerr=yerr, capsize=4, linestyle="-", label=f"{est} estimator",
+                    **_EST_STYLE.get(est, {}))
+        x, m, _ = _distance_series(summary, est, "e_l_all")
+        style = {**_EST_STYLE.get(est, {}), "mfc": "none", "alpha": 0.5}
+        ax.plot(x, m, linestyle=":", label=f"{est}, all trials (broken chains too)", **style)
+    _connected_note(ax, summary, "tether")
+    dist = _distances(summary, "crlb")
+    _crlb_line(ax, summary, "crlb", dist, color="k", linestyle="--",
+               label="Cramér-Rao bound (RMS)")
+    ax.set_xlabel("distance of the sensor to the home base [mm]")
+    ax.set_ylabel("localization error $e_{lS_k}$ (A1) [mm]")
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_a1_landmark(summary: Summary) -> Figure:
+    """Fig. A1(b): error versus distance, home base and landmarks of variance 1x-3x."""
+    ests = summary["settings"]["estimators"]
+    fig, axes = _subplots(1, len(ests), figsize=(5.2 * len(ests), 4), sharey=True,
+                             squeeze=False)
+    colors = {"L0": "k", "L1": "tab:blue", "L2": "tab:orange", "L3": "tab:red"}
+    names = {"L0": "home base L0", "L1": "L1 ($\\sigma^2_{out}=\\sigma^2_{int}$)",
+             "L2": "L2 ($2\\sigma^2_{int}$)", "L3": "L3 ($3\\sigma^2_{int}$)"}
+    for ax, est in zip(axes[0], ests, strict=True):
+        for label, color in colors.items():
+            x, m, yerr = _distance_series(summary, f"{est}:{label}", "e_l")
+            if not x:
+                continue
+            ax.errorbar(x, m, yerr=yerr, capsize=3, marker="o", color=color, label=names[label])
+            _crlb_line(ax, summary, f"crlb:{label}", _distances(summary, f"crlb:{label}"),
+                       color=color, linestyle=":", alpha=0.8)
+            r = _row(summary, f"tether:{label}", "connected")
+            if r is not None and r["mean"] is not None and ax is axes[0][0]:
+                names[label] += f", {r['mean']:.0%} connected"
+        delta = summary.get("delta", {}).get(est, {})
+        ax.set_title(f"{est} estimator (dotted: Cramér-Rao bound, RMS)\n"
+                     + ", ".join(f"δ({k})={v:.4f}" for k, v in delta.items()), fontsize=8)
+        ax.set_xlabel("distance of the sensor to the connectivity point [mm]")
+        ax.grid(alpha=0.3)
+        ax.set_ylim(bottom=0)
+    axes[0][0].set_ylabel("localization error $e_{lS_k}$ (A1) [mm]")
+    axes[0][0].legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_a1_nodes(summary: Summary) -> Figure:
+    """Fig. A1(c): tip-sensor error versus number of nodes."""
+    fig, ax = _subplots(figsize=(5.5, 4))
+    for est in summary["settings"]["estimators"]:
+        _errorbar(ax, summary, est, "e_l_tip", label=f"{est} estimator",
+                  **_EST_STYLE.get(est, {}))
+        x, m, _ = _series(summary, est, "e_l_tip_all")
+        style = {**_EST_STYLE.get(est, {}), "mfc": "none", "alpha": 0.5}
+        ax.plot(x, m, linestyle=":", label=f"{est}, all trials (broken chains too)", **style)
+    x, m, _ = _series(summary, "tether", "connected")
+    if x:
+        ax.text(0.01, 0.01, "chain connected: " + ", ".join(f"{int(c)}: {v:.0%}" for c, v in
+                zip(x, m, strict=True)), transform=ax.transAxes, va="bottom", fontsize=6)
+    counts = sorted({r["configuration"] for r in summary["rows"] if r["strategy"] == "crlb"})
+    _crlb_line(ax, summary, "crlb", {c: float(c) for c in counts}, color="k", linestyle="--",
+               label="Cramér-Rao bound (RMS)")
+    ax.set_xlabel("number of nodes $n_N$")
+    ax.set_ylabel("tip-sensor localization error (A1) [mm]")
+    ax.set_xticks(counts)
+    ax.set_ylim(bottom=0)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_generic(summary: Summary) -> Figure:
+    """Every (strategy, metric) with configurations, as points with 99 % CI bars."""
+    fig, ax = _subplots(figsize=(6.5, 4))
+    seen: dict[tuple[str, str], None] = {}
+    for r in summary["rows"]:
+        if r["configuration"] is not None:
+            seen.setdefault((r["strategy"], r["metric"]))
+    for strategy, metric in seen:
+        _errorbar(ax, summary, strategy, metric, marker="o", label=f"{strategy} {metric}")
+    ax.set_xlabel("configuration")
+    ax.grid(alpha=0.3)
+    if seen:
+        ax.legend(fontsize=7)
+    _caption(fig, summary)
+    return fig
+
+
+#: Figure of each study; other modules may add theirs.
+PLOTTERS: dict[str, Callable[[Summary], Figure]] = {
+    "fig8": plot_fig8,
+    "fig11": plot_fig11,
+    "fig16": plot_fig16,
+    "table1": plot_table1,
+    "a1-length": plot_a1_length,
+    "a1-landmark": plot_a1_landmark,
+    "a1-nodes": plot_a1_nodes,
+}
+
+
+def plot_summary(summary: Summary, path: str | os.PathLike[str]) -> Path:
+    """Draw the study's figure and save it as a PNG at ``path``; return the path."""
+    fig = PLOTTERS.get(summary["experiment"], plot_generic)(summary)
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
+    fig.savefig(p, dpi=130)
+    return p
+
