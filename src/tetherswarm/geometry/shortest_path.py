@@ -62,6 +62,49 @@ def _ring_vertices(geometry: BaseGeometry) -> FloatArray:
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
+def inflate(
+    region_or_world: Region | World, clearance: float
+) -> tuple[Region, Region, tuple[float, float, float, float] | None]:
+    """Real and clearance-inflated obstacle regions (see the module notes).
+
+    Returns
+    -------
+    real : Region
+        The obstacles (known ones of a World), plus the outside of a World's bounds.
+    inflated : Region
+        The same inflated by ``clearance`` (mitred joins); the bounds shrink by it.
+    bounds : tuple or None
+        A World's bounds.
+    """
+    if isinstance(region_or_world, World):
+        obstacles = region_or_world.region(known_only=True).geometry
+        xmin, ymin, xmax, ymax = region_or_world.bounds
+        bounds: tuple[float, float, float, float] | None = (xmin, ymin, xmax, ymax)
+        margin = max(xmax - xmin, ymax - ymin) + 10.0 * (clearance + 1.0)
+        outer = shapely.box(xmin - margin, ymin - margin, xmax + margin, ymax + margin)
+        inner = shapely.box(xmin, ymin, xmax, ymax)
+        frame = shapely.difference(outer, inner)
+        inner_shrunk = inner.buffer(-clearance, join_style="mitre") if clearance else inner
+        frame_inflated = shapely.difference(outer, inner_shrunk)
+    else:
+        obstacles = region_or_world.geometry
+        bounds = None
+        frame = frame_inflated = None
+    if obstacles.is_empty or clearance == 0.0:
+        inflated_obstacles = obstacles
+    else:
+        inflated_obstacles = obstacles.buffer(
+            clearance, join_style="mitre", mitre_limit=_MITRE_LIMIT
+        )
+    real = obstacles if frame is None else shapely.union(obstacles, frame)
+    inflated = (
+        inflated_obstacles
+        if frame_inflated is None
+        else shapely.union(inflated_obstacles, frame_inflated)
+    )
+    return _region_of(real), _region_of(inflated), bounds
+
+
 class VisibilityGraph:
     """Visibility graph over clearance-inflated obstacles, built once, queried many times.
 
@@ -89,38 +132,8 @@ class VisibilityGraph:
         if not clearance >= 0.0:
             raise ValueError(f"clearance: must be >= 0, got {clearance}")
         self.clearance = float(clearance)
-        if isinstance(region_or_world, World):
-            obstacles = region_or_world.region(known_only=True).geometry
-            xmin, ymin, xmax, ymax = region_or_world.bounds
-            self.bounds: tuple[float, float, float, float] | None = (xmin, ymin, xmax, ymax)
-            margin = max(xmax - xmin, ymax - ymin) + 10.0 * (clearance + 1.0)
-            outer = shapely.box(xmin - margin, ymin - margin, xmax + margin, ymax + margin)
-            inner = shapely.box(xmin, ymin, xmax, ymax)
-            frame = shapely.difference(outer, inner)
-            inner_shrunk = inner.buffer(-clearance, join_style="mitre") if clearance else inner
-            frame_inflated = shapely.difference(outer, inner_shrunk)
-        else:
-            obstacles = region_or_world.geometry
-            self.bounds = None
-            frame = frame_inflated = None
-        if obstacles.is_empty:
-            inflated_obstacles = obstacles
-        elif clearance > 0.0:
-            inflated_obstacles = obstacles.buffer(
-                clearance, join_style="mitre", mitre_limit=_MITRE_LIMIT
-            )
-        else:
-            inflated_obstacles = obstacles
-        real = obstacles if frame is None else shapely.union(obstacles, frame)
-        inflated = (
-            inflated_obstacles
-            if frame_inflated is None
-            else shapely.union(inflated_obstacles, frame_inflated)
-        )
-        #: The real obstacles (plus the outside of the bounds).
-        self.real = _region_of(real)
-        #: The inflated obstacles (plus the outside of the bounds, shrunk by the clearance).
-        self.inflated = _region_of(inflated)
+        self.real, self.inflated, self.bounds = inflate(region_or_world, clearance)
+        inflated = self.inflated.geometry
 
         p_V = _ring_vertices(inflated)
         if self.bounds is not None and len(p_V):

@@ -1,0 +1,87 @@
+"""``tetherswarm plan SCENARIO [--out plan.json] [--plot plan.png] [--set K=V ...]``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from tetherswarm.cli import app
+from tetherswarm.experiments.scenario import (
+    builtin_scenario_names,
+    builtin_scenario_path,
+    load_scenario,
+)
+from tetherswarm.planning.serialize import plan_to_dict, sensor_id
+from tetherswarm.planning.tether_plan import plan_tethers
+from tetherswarm.planning.types import Plan
+
+
+def _resolve(file: str) -> str:
+    """Return the path as given, or the packaged scenario of that name if no such file."""
+    if not Path(file).exists() and file in builtin_scenario_names():
+        return str(builtin_scenario_path(file))
+    return file
+
+
+def plan_table(plan: Plan) -> Table:
+    """One row per tether of ``H*`` in execution order."""
+    table = Table(title=f"tether plan: {len(plan.tethers)} tethers")
+    for name, justify in (
+        ("#", "right"),
+        ("config", "left"),
+        ("kind", "left"),
+        ("point", "left"),
+        ("nodes", "right"),
+        ("length mm", "right"),
+        ("sensors", "left"),
+    ):
+        table.add_column(name, justify=justify, no_wrap=True)  # type: ignore[arg-type]
+    for t, h in enumerate(plan.tethers, start=1):
+        table.add_row(
+            str(t),
+            f"C{h.configuration}",
+            h.kind,
+            h.connectivity_point,
+            str(h.n_nodes),
+            f"{h.length:.1f}",
+            " ".join(sensor_id(s) for s in h.sensors),
+        )
+    return table
+
+
+@app.command()
+def plan(
+    scenario: Annotated[str, typer.Argument(help="Scenario YAML file or built-in name.")],
+    out: Annotated[
+        Path | None, typer.Option("--out", help="Write the plan as JSON (docs/PLAN_FORMAT.md).")
+    ] = None,
+    plot: Annotated[Path | None, typer.Option("--plot", help="Draw the plan into a PNG.")] = None,
+    overrides: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a scenario field, e.g. sensors.n_sensors=6."),
+    ] = None,
+) -> None:
+    """Plan the tethers, sensor allocation and sensor paths of a scenario (offline stage)."""
+    sc = load_scenario(_resolve(scenario), overrides or ())
+    setup = sc.setup()
+    result = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
+    console = Console()
+    console.print(plan_table(result))
+    console.print(
+        f"max sensor travel (eq. 4): {result.allocation_objective:.1f} mm; "
+        f"sum of e_l ~ delta(L) l (eq. 10): {result.formation_cost:.1f}"
+    )
+    if out is not None:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(plan_to_dict(result), indent=1, allow_nan=False) + "\n")
+        console.print(f"wrote {out}")
+    if plot is not None:
+        from tetherswarm.plotting.plan import save_plan_figure  # the CLI is a leaf
+
+        save_plan_figure(result, plot)
+        console.print(f"wrote {plot}")

@@ -1,0 +1,124 @@
+"""Picture of a tether plan, like the paper's Fig. 10.
+
+Obstacles, landmarks, home base, the tethers with their sensor ids, and the swarm at every
+configuration.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon as PolygonPatch
+
+from tetherswarm.planning.types import Plan
+
+
+def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | None = None) -> Axes:
+    """Draw a plan.
+
+    Parameters
+    ----------
+    plan : Plan
+    ax : matplotlib Axes, optional
+        Where to draw; default: a new figure (no pyplot, no display needed).
+    tethers : sequence of int, optional
+        Indices into ``plan.tethers`` to draw (default: all), e.g. one per panel as in Fig. 10.
+
+    Returns
+    -------
+    Axes
+    """
+    if ax is None:
+        fig = Figure(figsize=(10, 6))
+        ax = fig.subplots()
+    world = plan.world
+    xmin, ymin, xmax, ymax = world.bounds
+    ax.add_patch(
+        PolygonPatch(
+            [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)],
+            closed=True,
+            fill=False,
+            edgecolor="0.6",
+            linewidth=0.8,
+        )
+    )
+    for obs in world.obstacles:
+        ax.add_patch(
+            PolygonPatch(
+                np.asarray(obs.vertices),
+                closed=True,
+                facecolor="0.55" if obs.known else "none",
+                edgecolor="0.3",
+                hatch=None if obs.known else "//",
+                linewidth=0.8,
+                label=None,
+            )
+        )
+    ax.plot(0.0, 0.0, marker="s", color="black", markersize=9, linestyle="none")
+    ax.annotate("L0", (0.0, 0.0), textcoords="offset points", xytext=(6, -12))
+    for lm in world.landmarks:
+        ax.plot(*lm.p_GL, marker="^", color="tab:red", markersize=10, linestyle="none")
+        ax.annotate(lm.id, tuple(lm.p_GL), textcoords="offset points", xytext=(6, 6))
+    for i, c in enumerate(plan.configurations):
+        p = c.p_GR
+        ax.plot(p[:, 0], p[:, 1], ".", color="tab:blue", markersize=4)
+        ax.annotate(
+            f"C{i}",
+            tuple(c.centroid),
+            textcoords="offset points",
+            xytext=(0, 10),
+            ha="center",
+            fontsize=8,
+            color="tab:blue",
+        )
+    chosen = range(len(plan.tethers)) if tethers is None else tethers
+    colors = tuple(f"C{k}" for k in (2, 1, 4, 5, 6, 8, 9, 3, 7))  # C0 is the swarm's blue
+    for n, t in enumerate(chosen):
+        h = plan.tethers[t]
+        color = colors[n % len(colors)]
+        style = "--" if h.kind == "intermediate" else "-"
+        if len(h.path):
+            ax.plot(
+                h.path[:, 0],
+                h.path[:, 1],
+                style,
+                color=color,
+                linewidth=1.0,
+                label=f"C{h.configuration} {h.kind} → {h.connectivity_point}",
+            )
+        ax.plot(h.p_GN[:, 0], h.p_GN[:, 1], "o", color=color, markersize=5)
+        for p, s in zip(h.p_GN, h.sensors, strict=False):
+            ax.annotate(
+                f"S{s + 1}",
+                tuple(p),
+                textcoords="offset points",
+                xytext=(3, -10),
+                fontsize=7,
+                color=color,
+            )
+    ax.set_aspect("equal")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    if len(chosen) <= 12:
+        ax.legend(fontsize=7, loc="best")
+    return ax
+
+
+def save_plan_figure(plan: Plan, path: str | os.PathLike[str]) -> Path:
+    """Draw :func:`plot_plan` into a PNG (parents created); return the path."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=(10, 6))
+    ax = fig.subplots()
+    plot_plan(plan, ax)
+    ax.set_title(f"{len(plan.tethers)} tethers, {plan.params.n_sensors} sensors")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    return out
