@@ -97,6 +97,7 @@ class SimulatedSwarm:
         self.sensing = sensing
         self._motion_rng, self._sense_rng, self._guard_rng = rng.spawn(3)
         self._region: Region = world.region(known_only=False)
+        self._obstacle_regions = [Region([o.vertices]) for o in world.obstacles]
         self._revealed: set[int] = {k for k, o in enumerate(world.obstacles) if o.known}
         self._samples = int(samples_per_command)
         self._guard_step = float(guard_step)
@@ -121,18 +122,13 @@ class SimulatedSwarm:
         turn = np.where(failed, 0.0, commands.turn)
         target = np.where(failed, 0.0, commands.distance)
         z = self.motion.draw(k, rng=self._motion_rng)
+        # A failed member does not move at all (not even by the turn noise of a zero turn).
+        z[failed] = 0.0
         X0 = self._X[m].copy()
 
-        # Obstacle contact: how far each member can drive before entering an obstacle.
-        heading_end = self.motion.realise(X0, turn, np.zeros(k), z)
-        full = self.motion.realise(X0, turn, target, z)
-        frac = self._region.segment_blocked_fraction(heading_end[:, :2], full[:, :2])
-        contact = frac < 1.0
-        limit = np.where(contact, np.maximum(frac * target - 1.0, 0.0), target)
-        revealed_idx: set[int] = set()
-        if contact.any():
-            for j in np.flatnonzero(contact):
-                revealed_idx |= self._obstacles_hit(heading_end[j, :2], full[j, :2])
+        # Obstacle contact: how far each member can drive before its true path (an arc)
+        # enters an obstacle, and which obstacle it would touch there.
+        limit, contact, touched = self._contact_limits(X0, turn, target, z)
 
         guarded = commands.guard_member >= 0  # type: ignore[operator]
         guarded &= ~failed
@@ -158,7 +154,13 @@ class SimulatedSwarm:
             if step % sample_every == 0 or step == n_steps:
                 self._record_sample(commands)
         executed_distance = np.where(stopped, odometer, np.minimum(target, limit))
-        contact &= ~fired
+        # Contact only if the member reached the obstacle; a guard that fired while it stood
+        # there did not stop it. Only obstacles actually touched are perceived.
+        contact &= executed_distance >= limit
+        fired &= ~contact
+        revealed_idx: set[int] = set()
+        for j in np.flatnonzero(contact):
+            revealed_idx |= touched[j]
         revealed_idx |= self._links_cut(commands)
         new = sorted(revealed_idx - self._revealed)
         self._revealed |= set(new)
@@ -211,14 +213,14 @@ class SimulatedSwarm:
 
     # --- faults ----------------------------------------------------------------------------
     def fail_member(self, member: int) -> None:
-        """A member stops responding: it neither moves, senses, nor is sensed."""
+        """Make a member stop responding: it neither moves, senses, nor is sensed."""
         if member == HOME:
             raise ValueError("the home-base sensor cannot fail")
         self._alive[member] = False
 
     # --- truth (experiment layer only) ------------------------------------------------------
     def truth_X_GM(self) -> FloatArray:
-        """True poses of all members ``(n_members, 3)``: for scoring, never for control."""
+        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
         return self._X.copy()
 
     def truth_alive(self) -> NDArray[np.bool_]:
@@ -228,7 +230,7 @@ class SimulatedSwarm:
     def chain_holds(
         self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
     ) -> bool:
-        """The chain condition of IV.A.1.ii at the current (or given) true poses.
+        """Check the chain condition of IV.A.1.ii at the current (or given) true poses.
 
         The first node is in range and sight of the connectivity point; every other node is in
         range and sight of the connectivity point or of a node before it; every robot is in
@@ -269,29 +271,93 @@ class SimulatedSwarm:
         return self._reachable(P, X[robots, :2])
 
     # --- internals ------------------------------------------------------------------------
+    #: Pieces of the polyline that stands in for a member's arc in the contact test.
+    _ARC_PIECES = 16
+
+    def _contact_limits(
+        self, X0: FloatArray, turn: FloatArray, target: FloatArray, z: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.bool_], list[set[int]]]:
+        """Odometer limit of each member before its true path enters an obstacle.
+
+        The straight leg is an arc (heading drift); it is followed as a polyline of
+        :attr:`_ARC_PIECES` chords, whose distance from the arc is negligible. Returns the
+        limits (the commanded distance if the path is clear, else 1 mm of odometer before
+        first contact), whether contact occurs, and the obstacles touched.
+        """
+        k = len(X0)
+        limit = target.astype(float).copy()
+        contact = np.zeros(k, dtype=bool)
+        touched: list[set[int]] = [set() for _ in range(k)]
+        if self._region.is_empty or k == 0:
+            return limit, contact, touched
+        u = np.linspace(0.0, 1.0, self._ARC_PIECES + 1)
+        path = np.stack([self.motion.realise(X0, turn, f * target, z)[:, :2] for f in u])
+        a = path[:-1].reshape(-1, 2)
+        b = path[1:].reshape(-1, 2)
+        frac = self._region.segment_blocked_fraction(a, b).reshape(self._ARC_PIECES, k)
+        blocked = frac < 1.0
+        contact = np.asarray(blocked.any(axis=0), dtype=bool)
+        for j in np.flatnonzero(contact):
+            piece = int(np.argmax(blocked[:, j]))
+            f_hit = frac[piece, j]
+            s_hit = (u[piece] + f_hit * (u[piece + 1] - u[piece])) * target[j]
+            lim = max(s_hit - 1.0, 0.0)
+            # Guard against a sliver of the arc beyond the chord (grazing contact).
+            for _ in range(20):
+                p = self.motion.realise(X0[j : j + 1], turn[j : j + 1], [lim], z[j : j + 1])
+                if lim == 0.0 or not self._region.contains_interior(p[:, :2])[0]:
+                    break
+                lim = max(lim - 1.0, 0.0)
+            limit[j] = lim
+            pa, pb = path[piece, j], path[piece + 1, j]
+            probe = pa + min(f_hit + 1e-6, 1.0) * (pb - pa)
+            hit = {
+                i
+                for i, reg in enumerate(self._obstacle_regions)
+                if reg.contains_interior(probe[None])[0]
+            }
+            touched[j] = hit or self._obstacles_hit(pa, pb)
+        return limit, contact, touched
+
     def _reachable(self, P_src: FloatArray, P_dst: FloatArray) -> bool:
-        """Whether every point of ``P_dst`` is linked to ``P_src`` through ``P_dst``."""
+        """Whether every point of ``P_dst`` is linked to ``P_src`` through ``P_dst``.
+
+        Breadth-first from the sources. Each round links the points not reached yet to the
+        points reached in the previous round, testing sight first only to their few nearest
+        such points and to the others only if all of those are blocked, so a dense swarm
+        costs a few sight tests per robot rather than one per pair. Exact.
+        """
         if len(P_dst) == 0:
             return True
         r = self.sensing.sensing_range
-        allp = np.vstack([P_src, P_dst])
-        n_src = len(P_src)
-        tree = cKDTree(allp)
-        pairs = tree.query_pairs(r, output_type="ndarray")
-        if len(pairs) == 0:
-            return False
-        vis = self._region.line_of_sight(allp[pairs[:, 0]], allp[pairs[:, 1]])
-        pairs = pairs[vis]
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-
-        n = len(allp)
-        g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
-        # Merge all sources into one component by linking them to source 0.
-        src = np.arange(1, n_src)
-        g = g + coo_matrix((np.ones(len(src)), (np.zeros(len(src), int), src)), shape=(n, n))
-        _, labels = connected_components(g, directed=False)
-        return bool(np.all(labels[n_src:] == labels[0]))
+        few = 4
+        reached = np.zeros(len(P_dst), dtype=bool)
+        frontier = np.asarray(P_src, dtype=float)
+        while len(frontier) and not reached.all():
+            open_idx = np.flatnonzero(~reached)
+            tree = cKDTree(frontier)
+            k = min(few, len(frontier))
+            dist, near = tree.query(P_dst[open_idx], k=[*range(1, k + 1)], distance_upper_bound=r)
+            cand = np.isfinite(dist)
+            rows, cols = np.nonzero(cand)
+            vis = np.zeros(cand.shape, dtype=bool)
+            vis[rows, cols] = self._region.line_of_sight(
+                frontier[near[rows, cols]], P_dst[open_idx[rows]]
+            )
+            new = np.asarray(vis.any(axis=1), dtype=bool)
+            # Points whose few nearest candidates are all blocked but may have more in range.
+            more = ~new & cand[:, -1] & (len(frontier) > k)
+            if more.any():
+                rest = open_idx[more]
+                pairs = tree.sparse_distance_matrix(cKDTree(P_dst[rest]), r, output_type="ndarray")
+                if len(pairs):
+                    ok = self._region.line_of_sight(frontier[pairs["i"]], P_dst[rest[pairs["j"]]])
+                    new[np.flatnonzero(more)[np.unique(pairs["j"][ok])]] = True
+            if not new.any():
+                break
+            reached[open_idx[new]] = True
+            frontier = P_dst[open_idx[new]]
+        return bool(reached.all())
 
     def _guards_fired(self, commands: Commands, active: NDArray[np.bool_]) -> NDArray[np.bool_]:
         fired = np.zeros(len(active), dtype=bool)
@@ -320,11 +386,11 @@ class SimulatedSwarm:
             self.log.frames.append((commands.stage, commands.configuration, self._X.copy()))
 
     def _obstacles_hit(self, a: FloatArray, b: FloatArray) -> set[int]:
-        hit = set()
-        for j, o in enumerate(self._world.obstacles):
-            if not Region([o.vertices]).line_of_sight(a[None], b[None])[0]:
-                hit.add(j)
-        return hit
+        return {
+            j
+            for j, reg in enumerate(self._obstacle_regions)
+            if not reg.line_of_sight(a[None], b[None])[0]
+        }
 
     def _links_cut(self, commands: Commands) -> set[int]:
         """Unknown obstacles that cut a tether link within range (they become perceived)."""
@@ -339,12 +405,10 @@ class SimulatedSwarm:
             if cp == HOME_BASE_ID
             else self._world.p_GL[self._world.landmark_index(cp)]
         )
-        pts = [p_L] + [self._X[c, :2] for c in commands.chain]
-        cut: set[int] = set()
-        for a, b in zip(pts[:-1], pts[1:], strict=True):
-            if np.hypot(*(b - a)) > 1.5 * self.sensing.sensing_range:
-                continue
-            for j in unknown:
-                if not Region([self._world.obstacles[j].vertices]).line_of_sight(a[None], b[None])[0]:
-                    cut.add(j)
-        return cut
+        pts = np.vstack([p_L, self._X[list(commands.chain), :2]])
+        a, b = pts[:-1], pts[1:]
+        near = np.hypot(*(b - a).T) <= 1.5 * self.sensing.sensing_range
+        a, b = a[near], b[near]
+        if len(a) == 0:
+            return set()
+        return {j for j in unknown if not self._obstacle_regions[j].line_of_sight(a, b).all()}

@@ -1,0 +1,175 @@
+"""Belief propagation: dead reckoning and the first-order covariance, checked by Monte Carlo."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tetherswarm.control.interfaces import Commands, Executed, Roster
+from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.geometry.se2 import rot2, wrap_angle
+from tetherswarm.models.motion import MotionModel, MotionNoise
+from tetherswarm.models.sensing import SensingModel
+from tetherswarm.simulation import SimulatedSwarm
+from tetherswarm.world import World
+
+
+def executed(members, turn, distance, failed=None) -> Executed:
+    k = len(members)
+    return Executed(
+        members=np.asarray(members, dtype=np.int64),
+        turn=np.asarray(turn, dtype=float),
+        distance=np.asarray(distance, dtype=float),
+        guarded=np.zeros(k, bool),
+        contact=np.zeros(k, bool),
+        failed=np.zeros(k, bool) if failed is None else np.asarray(failed, bool),
+    )
+
+
+def random_belief(rng: np.random.Generator, n: int) -> Belief:
+    X = np.column_stack([rng.uniform(-500, 500, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    X[0] = 0.0
+    A = rng.normal(size=(n, 3, 3))
+    cov = 0.5 * A @ A.transpose(0, 2, 1)
+    cov[0] = 0.0
+    return Belief(X, cov, rng.uniform(0, 100, n))
+
+
+def test_mean_is_the_nominal_motion() -> None:
+    rng = np.random.default_rng(0)
+    b0 = random_belief(rng, 8)
+    motion = MotionModel()
+    members = np.array([1, 3, 4, 7])
+    turn, dist = rng.uniform(-3, 3, 4), rng.uniform(0, 300, 4)
+    b1 = propagate(b0, executed(members, turn, dist), motion)
+    assert np.allclose(b1.X_GM[members], motion.nominal(b0.X_GM[members], turn, dist))
+    others = np.setdiff1d(np.arange(8), members)
+    assert np.array_equal(b1.X_GM[others], b0.X_GM[others])
+    assert np.array_equal(b1.cov[others], b0.cov[others])
+    assert np.allclose(b1.moved[members], b0.moved[members] + dist)
+    # The input belief is not modified.
+    assert not np.allclose(b0.X_GM[members], b1.X_GM[members])
+
+
+def test_failed_members_keep_their_belief() -> None:
+    b0 = Belief.exact([[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    b1 = propagate(b0, executed([1, 2], [0.5, 0.5], [40.0, 40.0], [True, False]), MotionModel())
+    assert np.array_equal(b1.X_GM[1], b0.X_GM[1]) and np.all(b1.cov[1] == 0.0)
+    assert not np.allclose(b1.X_GM[2], b0.X_GM[2])
+
+
+def test_home_base_never_moves() -> None:
+    b0 = Belief.exact(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="home base never moves"):
+        propagate(b0, executed([0], [0.0], [10.0]), MotionModel())
+
+
+def test_empty_report_changes_nothing() -> None:
+    b0 = Belief.exact(np.zeros((2, 3)))
+    assert propagate(b0, executed([], [], []), MotionModel()) is b0
+
+
+def test_covariance_stays_psd_and_grows_by_the_motion_noise() -> None:
+    rng = np.random.default_rng(1)
+    motion = MotionModel()
+    b = Belief.exact(np.zeros((6, 3)))
+    members = np.arange(1, 6)
+    for _ in range(6):
+        turn, dist = rng.uniform(-2, 2, 5), rng.uniform(20, 300, 5)
+        b_next = propagate(b, executed(members, turn, dist), motion)
+        P0, P1 = b.cov[members], b_next.cov[members]
+        assert np.allclose(P1, P1.transpose(0, 2, 1))
+        assert np.all(np.linalg.eigvalsh(P1) >= -1e-9 * np.abs(P1).max())
+        # What is added on top of the transported prior is the command's noise, rotated into G.
+        heading = b.X_GM[members, 2] + turn
+        c, s = np.cos(heading), np.sin(heading)
+        F = np.tile(np.eye(3), (5, 1, 1))
+        F[:, 0, 2], F[:, 1, 2] = -dist * s, dist * c
+        added = P1 - F @ P0 @ F.transpose(0, 2, 1)
+        assert np.all(np.linalg.eigvalsh(added) >= -1e-9 * np.abs(added).max())
+        Q = motion.covariance(turn, dist)
+        for k in range(5):
+            Rk = np.eye(3)
+            Rk[:2, :2] = rot2(heading[k])
+            assert np.allclose(added[k], Rk @ Q[k] @ Rk.T)
+        # Heading uncertainty only accumulates. (Position variance may shrink on a move back
+        # along a correlated error, in the first-order model as in reality.)
+        assert np.all(P1[:, 2, 2] > P0[:, 2, 2])
+        b = b_next
+
+
+def test_straight_moves_accumulate_uncertainty() -> None:
+    motion = MotionModel()
+    b = Belief.exact(np.zeros((2, 3)))
+    traces = [0.0]
+    for _ in range(5):
+        b = propagate(b, executed([1], [0.0], [100.0]), motion)
+        traces.append(float(np.trace(b.cov[1])))
+    assert np.all(np.diff(traces) > 0)
+    # Cross-track variance grows faster than linearly (heading error times distance).
+    cross = [propagate(Belief.exact(np.zeros((2, 3))), executed([1], [0.0], [d]), motion).cov[1]
+             for d in (100.0, 200.0)]  # fmt: skip
+    assert cross[1][1, 1] > 4 * cross[0][1, 1]
+
+
+def test_replace_resets_members() -> None:
+    b = random_belief(np.random.default_rng(2), 4)
+    r = b.replace([2], [[1.0, 2.0, 0.5]], np.eye(3)[None])
+    assert np.array_equal(r.X_GM[2], [1.0, 2.0, 0.5]) and np.array_equal(r.cov[2], np.eye(3))
+    assert r.moved[2] == 0.0 and r.moved[1] == b.moved[1]
+    kept = b.replace([1], [[0.0, 0.0, 0.0]])
+    assert np.array_equal(kept.cov[1], b.cov[1])
+    assert np.array_equal(r.p_GM, r.X_GM[:, :2])
+
+
+@pytest.mark.parametrize(
+    ("noise", "tol"),
+    [
+        pytest.param(
+            MotionNoise(k_turn=0.01, sigma_turn0=np.deg2rad(0.3), k_dist=0.01,
+                        k_drift=np.deg2rad(0.5) / 100),
+            0.15, id="small-noise",
+        ),
+        pytest.param(
+            MotionNoise(k_turn=0.02, sigma_turn0=np.deg2rad(0.5), k_dist=0.02,
+                        k_drift=np.deg2rad(2.0) / 100),
+            0.15, id="moderate-noise",
+        ),
+        # At the calibrated noise the heading error reaches ~0.24 rad: first order is still
+        # within ~15 %, at the edge, so the band is wider here.
+        pytest.param(MotionNoise(), 0.20, id="calibrated-noise"),
+    ],
+)  # fmt: skip
+def test_propagated_covariance_matches_the_simulator(noise: MotionNoise, tol: float) -> None:
+    world = World.create((-2000.0, -2000.0, 2000.0, 2000.0))
+    motion = MotionModel(noise)
+    n, seeds = 1000, 10
+    members = np.arange(1, n + 1)
+    start = np.array([100.0, 50.0, 0.3])
+    finals = []
+    for seed in range(seeds):
+        X0 = np.zeros((n + 1, 3))
+        X0[1:] = start
+        sim = SimulatedSwarm(
+            world, Roster(n, 0), X0, motion=motion, sensing=SensingModel(),
+            rng=np.random.default_rng(seed),
+        )  # fmt: skip
+        belief = Belief.exact(X0)
+        for turn, dist in [(0.6, 200.0), (-1.2, 150.0)]:
+            ex = sim.execute(Commands(members, np.full(n, turn), np.full(n, dist)))
+            belief = propagate(belief, ex, motion)
+        finals.append(sim.truth_X_GM()[1:])
+    X = np.vstack(finals)
+    # Every member got the same commands from the same start: one belief for all.
+    assert np.allclose(belief.cov[1:], belief.cov[1])
+    e = X - belief.X_GM[1]
+    e[:, 2] = wrap_angle(e[:, 2])
+    P = belief.cov[1]
+    Li = np.linalg.inv(np.linalg.cholesky(P))
+    eig = np.linalg.eigvalsh(Li @ np.cov(e.T) @ Li.T)
+    assert np.all(np.abs(eig - 1.0) <= tol), eig
+    if noise.k_drift < MotionNoise().k_drift / 5:
+        # For small noise the dead-reckoned mean is unbiased (the second-order shortening of
+        # the along-track distance, ~d var(heading) / 2, grows with the noise).
+        sigma = np.sqrt(np.diag(P))
+        assert np.all(np.abs(e.mean(axis=0)) <= 4 * sigma / np.sqrt(len(e)) + 0.05 * sigma)
