@@ -213,6 +213,8 @@ class IrSimSwarm(SimulatedSwarm):
             seed=seed,
         )  # fmt: skip
         self._robots = list(self.env.robot_list)
+        for robot in self._robots:  # parked: only the members a command moves are stepped
+            robot.stop_flag = True
         self._obstacle_index = {f"O{j}": j for j in range(len(world.obstacles))}
         self._read_states()
 
@@ -252,6 +254,8 @@ class IrSimSwarm(SimulatedSwarm):
             v = np.where(driving, np.clip(target - odometer, 0.0, v_step) / dt, 0.0)
             before = self._X[m].copy()
             actions = np.stack([v / MM_PER_M, w], axis=1).reshape(k, 2, 1)
+            for j, park in zip(ids, ~moving, strict=True):
+                self._robots[j].stop_flag = bool(park)  # IR-SIM skips stopped robots' steps
             self.env.step(list(actions), action_id=ids)
             turned += np.abs(w) * dt
             odometer += v * dt
@@ -277,10 +281,15 @@ class IrSimSwarm(SimulatedSwarm):
                 newly = self._guards_fired(commands, guarded & moving & ~stopped)
                 fired |= newly
                 stopped |= newly
-            if (step + 1) % sample_every == 0 or step + 1 == n_steps:
+            last = step + 1 == n_steps or not (~stopped & (step + 1 < n_total)).any()
+            if (step + 1) % sample_every == 0 or last:
                 self._record_sample(commands)
+            if last:
+                break
         if n_steps == 0:
             self._record_sample(commands)
+        for j in ids:
+            self._robots[j].stop_flag = True
         for robot in self._robots:  # IR-SIM keeps every state; only the last one is needed
             del robot.trajectory[:-1]
 
