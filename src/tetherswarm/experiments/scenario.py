@@ -159,7 +159,10 @@ def _n_numbers(n: int, shape: str) -> Any:
     return BeforeValidator(check)
 
 
-Finite = Annotated[float, Strict(), AllowInfNan(False)]
+#: Largest magnitude of any number in a scenario (1000 km in mm): keeps geometry overflow-free.
+MAX_MAGNITUDE = 1e9
+
+Finite = Annotated[float, Strict(), AllowInfNan(False), Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 Int = Annotated[int, Strict()]
 Bool = Annotated[bool, Strict()]
 Str = Annotated[str, Strict()]
@@ -834,6 +837,17 @@ def _show(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
+def _number_hint(value: Any) -> str:
+    """Explain a number PyYAML read as a string (YAML 1.1 needs a dot before an exponent)."""
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return ""
+        return " (a string: YAML reads 1e3 as text, write 1.0e3)"
+    return ""
+
+
 def _format_loc(loc: Sequence[Any]) -> str:
     out = ""
     for part in loc:
@@ -862,7 +876,7 @@ def _format_error(err: Any) -> str:
         "int_type": f"expected an integer, got {got}",
         "int_from_float": f"expected an integer, got {got}",
         "int_parsing": f"expected an integer, got {got}",
-        "float_type": f"expected a number, got {got}",
+        "float_type": f"expected a number, got {got}{_number_hint(err.get('input'))}",
         "float_parsing": f"expected a number, got {got}",
         "finite_number": f"must be a finite number, got {got}",
         "bool_type": f"expected true or false, got {got}",
@@ -1058,12 +1072,17 @@ _SECTIONS = ("world", "swarm", "path", "sensors", "noise", "planner", "events")
 
 
 def _valid_sections(tree: dict[Any, Any], failed: set[Any]) -> dict[str, Any]:
-    """Sections that validate on their own, for the cross-checks that can still run."""
+    """Sections that validate on their own, for the cross-checks that can still run.
+
+    Of a failed ``world`` the bounds and the obstacles and landmarks that validate alone are
+    kept (under ``"world_items"``), and of failed ``events`` the events that validate alone
+    (under ``"event_items"``), so their own checks still report.
+    """
     out: dict[str, Any] = {}
     for name in _SECTIONS:
+        field = Scenario.model_fields[name]
         if name in failed:
             continue
-        field = Scenario.model_fields[name]
         if name in tree:
             try:
                 adapter: TypeAdapter[Any] = TypeAdapter(field.annotation)  # type: ignore[arg-type]
@@ -1072,6 +1091,36 @@ def _valid_sections(tree: dict[Any, Any], failed: set[Any]) -> dict[str, Any]:
                 continue
         elif not field.is_required():
             out[name] = field.get_default(call_default_factory=True)
+    raw_world = tree.get("world")
+    if "world" in failed and isinstance(raw_world, dict):
+        bounds = _validate_alone(TypeAdapter(Bounds), raw_world.get("bounds"))
+        if bounds is not None:
+            out["world_items"] = (
+                bounds,
+                _items_alone(ObstacleSpec, raw_world.get("obstacles")),
+                _items_alone(LandmarkSpec, raw_world.get("landmarks")),
+            )
+    if "events" in failed:
+        out["event_items"] = _items_alone(EventSpec, tree.get("events"))
+    return out
+
+
+def _validate_alone(adapter: TypeAdapter[Any], value: Any) -> Any:
+    try:
+        return adapter.validate_python(value)
+    except (ValidationError, RecursionError):
+        return None
+
+
+def _items_alone(model: type[_Spec], raw: Any) -> list[tuple[int, Any]]:
+    """Collect the ``(index, spec)`` of the items of a list that validate on their own."""
+    if not isinstance(raw, list):
+        return []
+    out = []
+    for k, item in enumerate(raw):
+        spec = _validate_alone(TypeAdapter(model), item)
+        if spec is not None:
+            out.append((k, spec))
     return out
 
 
@@ -1080,8 +1129,14 @@ def _semantic_errors(sections: dict[str, Any]) -> list[str]:
     world: World | None = None
     w: WorldSpec | None = sections.get("world")
     if w is not None:
-        world_errors, world = _check_world(w)
+        world_errors, world = _check_world(
+            w.bounds, list(enumerate(w.obstacles)), list(enumerate(w.landmarks))
+        )
         errors.extend(world_errors)
+        if world_errors:
+            world = None
+    elif "world_items" in sections:
+        errors.extend(_check_world(*sections["world_items"])[0])
     swarm: SwarmSpec | None = sections.get("swarm")
     path: PathSpec | None = sections.get("path")
     noise: NoiseSpec | None = sections.get("noise")
@@ -1090,8 +1145,8 @@ def _semantic_errors(sections: dict[str, Any]) -> list[str]:
         errors.extend(_check_path(path, swarm, world, w, z_max))
     sensors: SensorsSpec | None = sections.get("sensors")
     events: tuple[EventSpec, ...] | None = sections.get("events")
-    if events:
-        errors.extend(_check_events(events, path, sensors))
+    event_items = list(enumerate(events)) if events else sections.get("event_items", [])
+    errors.extend(_check_events(event_items, path, sensors))
     planner: PlannerSpec | None = sections.get("planner")
     if planner is not None and w is not None:
         ids = [HOME_BASE_ID, *(lm.id for lm in w.landmarks)]
@@ -1104,18 +1159,25 @@ def _semantic_errors(sections: dict[str, Any]) -> list[str]:
     return errors
 
 
-def _check_world(w: WorldSpec) -> tuple[list[str], World | None]:
-    """Validate the world through :meth:`World.create`, one item at a time, located."""
+def _check_world(
+    bounds: tuple[float, float, float, float],
+    obstacles: list[tuple[int, ObstacleSpec]],
+    landmarks: list[tuple[int, LandmarkSpec]],
+) -> tuple[list[str], World | None]:
+    """Validate the world through :meth:`World.create`, one item at a time, located.
+
+    Returns the errors and, when there are none, the world of all the given items.
+    """
     try:
-        World.create(w.bounds)
+        World.create(bounds)
     except WorldError as exc:
         return [f"world.bounds: {str(exc).removeprefix('bounds: ')}"], None
     errors: list[str] = []
     good: list[Obstacle] = []
-    for k, o in enumerate(w.obstacles):
+    for k, o in obstacles:
         obstacle = Obstacle(np.array(o.vertices, dtype=float), o.known, "")
         try:
-            World.create(w.bounds, obstacles=(obstacle,))
+            World.create(bounds, obstacles=(obstacle,))
             good.append(obstacle)
         except WorldError as exc:
             message = str(exc)
@@ -1126,7 +1188,7 @@ def _check_world(w: WorldSpec) -> tuple[list[str], World | None]:
             else:
                 errors.append(f"world.obstacles[{k}]: {message}")
     first: dict[str, int] = {}
-    for j, lm in enumerate(w.landmarks):
+    for j, lm in landmarks:
         if lm.id == HOME_BASE_ID:
             errors.append(f"world.landmarks[{j}].id: {HOME_BASE_ID!r} is the home base")
             continue
@@ -1139,16 +1201,26 @@ def _check_world(w: WorldSpec) -> tuple[list[str], World | None]:
         first[lm.id] = j
         landmark = Landmark(lm.id, np.array(lm.position, dtype=float), lm.variance_scale)
         try:
-            World.create(w.bounds, landmarks=(landmark,), obstacles=tuple(good))
+            World.create(bounds, landmarks=(landmark,), obstacles=tuple(good))
         except WorldError as exc:
             message = str(exc).removeprefix(f"landmark {lm.id}: ")
             errors.append(f"world.landmarks[{j}]: {message}")
     if errors:
         return errors, None
     try:
-        return [], w.build()
+        world = World.create(
+            bounds,
+            landmarks=tuple(
+                Landmark(lm.id, np.array(lm.position, dtype=float), lm.variance_scale)
+                for _, lm in landmarks
+            ),
+            obstacles=tuple(
+                Obstacle(np.array(o.vertices, dtype=float), o.known, o.name) for _, o in obstacles
+            ),
+        )
     except WorldError as exc:  # pragma: no cover - every item passed alone
         return [f"world: {exc}"], None
+    return [], world
 
 
 def _obstacle_hits(world: World, p: FloatArray) -> list[int | None]:
@@ -1238,11 +1310,11 @@ def _check_path(
 
 
 def _check_events(
-    events: tuple[EventSpec, ...], path: PathSpec | None, sensors: SensorsSpec | None
+    events: list[tuple[int, EventSpec]], path: PathSpec | None, sensors: SensorsSpec | None
 ) -> list[str]:
     errors: list[str] = []
     first: dict[str, int] = {}
-    for k, e in enumerate(events):
+    for k, e in events:
         if path is not None and e.configuration > path.n_configurations:
             errors.append(
                 f"events[{k}].configuration: must be <= {path.n_configurations} (the last "
