@@ -123,3 +123,42 @@ def test_unavailable_sensors_stay_put() -> None:
     )
     assert np.array_equal(alloc.waypoints[1], np.repeat(start[1:2], 2, axis=0))
     assert 1 not in alloc.sensors[0]
+
+
+def _heuristic_space_brute_force(stages, n_S: int) -> float:
+    """Eq. (4) minimised over every choice at the switch stages (keep-order stages fixed)."""
+    sw = [t for t, st in enumerate(stages) if not (st.keep_order and t > 0)]
+    perms = list(itertools.permutations(range(n_S)))
+    best = np.inf
+    for combo in itertools.product(perms, repeat=len(sw)):
+        where = dict(zip(sw, combo, strict=True))
+
+        def choose(t, acc, legs, where=where):
+            slots = np.full(n_S, legs.shape[1] - 1)
+            for j, s in enumerate(where[t][: legs.shape[1] - 1]):
+                slots[s] = j
+            return slots
+
+        alloc = run_allocation(stages, np.zeros((n_S, 2)), range(n_S), euclid, choose)
+        best = min(best, alloc.objective)
+    return best
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_whole_plan_brute_force_bounds_exact_and_ga(seed: int) -> None:
+    # Stage-wise exact is exact per stage, not globally for eq. (4): the global optimum over
+    # the heuristic's space is never worse, and the GA lies between the two.
+    rng = np.random.default_rng(500 + seed)
+    stages = _random_stages(rng, 3, 3)
+    exact = allocate_exact(stages, np.zeros((3, 2)), range(3), euclid).objective
+    best = _heuristic_space_brute_force(stages, 3)
+    ga = allocate_ga(
+        stages,
+        np.zeros((3, 2)),
+        range(3),
+        euclid,
+        rng=np.random.default_rng(seed),
+        population=12,
+        generations=10,
+    ).objective
+    assert best <= ga + 1e-9 and ga <= exact + 1e-9

@@ -21,3 +21,21 @@ def test_fig11_connects_l0_then_l1_then_l2_with_two_intermediate_tethers() -> No
     ]
     assert inter == [(3, "L1"), (6, "L2")]
     assert max(h.n_nodes for h in plan.tethers) <= 5
+
+
+def test_fig11_tabu_and_ga_agree_with_the_exact_methods() -> None:
+    import dataclasses
+
+    setup = load_scenario(SCENARIO).setup()
+    world = setup.world.known()
+    exact = plan_tethers(world, setup.configurations, setup.planner)
+    other = plan_tethers(
+        world,
+        setup.configurations,
+        dataclasses.replace(setup.planner, connectivity_search="tabu", allocation="ga"),
+    )
+    assert [h.connectivity_point for h in other.tethers] == [
+        h.connectivity_point for h in exact.tethers
+    ]
+    assert other.formation_cost == exact.formation_cost
+    assert other.allocation_objective <= exact.allocation_objective + 1e-9

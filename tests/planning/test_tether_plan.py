@@ -122,3 +122,26 @@ def test_plan_json_round_trip_and_issue_format(two_landmark_world: World, straig
     back = plan_from_dict(d)
     assert plan_to_dict(back) == plan_to_dict(plan)
     assert [t.sensors for t in back.tethers] == [t.sensors for t in plan.tethers]
+
+
+def test_a_sensor_stuck_inside_an_obstacle_names_the_tether(
+    two_landmark_world: World, straight_path
+) -> None:
+    start = np.zeros((7, 2))
+    start[2] = [350.0, 200.0]  # inside the box
+    with pytest.raises(InfeasibleError, match=r"^configuration C1: final tether to L0: "):
+        plan_tethers(
+            two_landmark_world,
+            straight_path(8, 250.0),
+            PlannerParams(n_sensors=7),
+            sensor_start=start,
+        )
+    # Leaving that sensor out of the plan makes it feasible again.
+    plan = plan_tethers(
+        two_landmark_world,
+        straight_path(8, 250.0),
+        PlannerParams(n_sensors=7),
+        sensor_start=start,
+        available=[0, 1, 3, 4, 5, 6],
+    )
+    assert all(2 not in h.sensors for h in plan.tethers)

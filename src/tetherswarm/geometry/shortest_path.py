@@ -115,6 +115,17 @@ class VisibilityGraph:
     clearance : float
         Inflation distance [mm], ``>= 0``.
 
+    Attributes
+    ----------
+    real : Region
+        The real obstacles (plus the outside of a World's bounds).
+    inflated : Region
+        The inflated obstacles (the bounds shrunk by the clearance).
+    p_V : (V, 2) ndarray
+        Graph vertices: the inflated obstacles' vertices inside the bounds [mm].
+    D : (V, V) ndarray
+        All-pairs shortest distances between the vertices [mm].
+
     Notes
     -----
     Construction computes all-pairs shortest distances between the inflated vertices

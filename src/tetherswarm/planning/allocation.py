@@ -56,11 +56,14 @@ class Stage:
         Swarm centroid at which unallocated sensors ride during this stage [mm].
     keep_order : bool
         The previous tether has the same connectivity point (the heuristic applies).
+    label : str
+        Names the stage in error messages (default ``"tether <t>"``).
     """
 
     p_GN: FloatArray
     p_rider: FloatArray
     keep_order: bool
+    label: str = ""
 
 
 @dataclass(frozen=True, eq=False)
@@ -202,47 +205,51 @@ def run_allocation(
     allocated: list[tuple[int, ...]] = []
     prev: tuple[int, ...] | None = None
     for t, st in enumerate(stages):
+        name = st.label or f"tether {t + 1}"
         nodes = np.asarray(st.p_GN, dtype=float).reshape(-1, 2)
         n_N = len(nodes)
         if n_N > len(avail):
-            raise InfeasibleError(f"tether {t + 1} needs {n_N} sensors, {len(avail)} available")
+            raise InfeasibleError(f"{name} needs {n_N} sensors, {len(avail)} available")
         targets = np.vstack([nodes, np.asarray(st.p_rider, dtype=float).reshape(1, 2)])
         legs = distance(pos[avail], targets)
         assign = np.full(n_N, -1, dtype=np.int64)
         new_pos = pos.copy()
         step = np.zeros(n_S)
-        if st.keep_order and prev is not None:
-            kept = [s for s in prev[:n_N] if s in set(avail.tolist())]
-            assign[: len(kept)] = kept
-            rest_rows = np.array(
-                [r for r, s in enumerate(avail) if s not in set(kept)], dtype=np.int64
-            )
-            extra = np.arange(len(kept), n_N)
-            if len(rest_rows):
-                slot, _ = _assign_to_slots(
-                    acc[avail[rest_rows]],
-                    legs[np.ix_(rest_rows, extra)],
-                    legs[rest_rows, -1],
+        try:
+            if st.keep_order and prev is not None:
+                kept = [s for s in prev[:n_N] if s in set(avail.tolist())]
+                assign[: len(kept)] = kept
+                rest_rows = np.array(
+                    [r for r, s in enumerate(avail) if s not in set(kept)], dtype=np.int64
                 )
-                for r, sl in zip(rest_rows, slot, strict=True):
-                    if sl < len(extra):
-                        assign[extra[sl]] = avail[r]
-            slots = np.full(len(avail), n_N, dtype=np.int64)
-            for j, s in enumerate(assign):
-                slots[np.searchsorted(avail, s)] = j
-        else:
-            slots = np.asarray(choose_switch(t, acc[avail], legs), dtype=np.int64)
-            for r, sl in enumerate(slots):
-                if sl < n_N:
-                    assign[sl] = avail[r]
+                extra = np.arange(len(kept), n_N)
+                if len(rest_rows):
+                    slot, _ = _assign_to_slots(
+                        acc[avail[rest_rows]],
+                        legs[np.ix_(rest_rows, extra)],
+                        legs[rest_rows, -1],
+                    )
+                    for r, sl in zip(rest_rows, slot, strict=True):
+                        if sl < len(extra):
+                            assign[extra[sl]] = avail[r]
+                slots = np.full(len(avail), n_N, dtype=np.int64)
+                for j, s in enumerate(assign):
+                    slots[np.searchsorted(avail, s)] = j
+            else:
+                slots = np.asarray(choose_switch(t, acc[avail], legs), dtype=np.int64)
+                for r, sl in enumerate(slots):
+                    if sl < n_N:
+                        assign[sl] = avail[r]
+        except InfeasibleError as exc:
+            raise InfeasibleError(f"{name}: {exc}") from None
         if np.any(assign < 0):
-            raise InfeasibleError(f"tether {t + 1}: not every node received a sensor")
+            raise InfeasibleError(f"{name}: not every node received a sensor")
         for r, s in enumerate(avail):
             new_pos[s] = targets[slots[r]]
             step[s] = legs[r, slots[r]]
         if not np.all(np.isfinite(step)):
             raise InfeasibleError(
-                f"tether {t + 1}: no obstacle-free path takes the sensors to their places"
+                f"{name}: no obstacle-free path takes the sensors to their places"
             )
         acc = acc + step
         pos = new_pos

@@ -162,6 +162,14 @@ def plan_tethers(
     tethers (ties: fewer switches), where a switch at ``C_i`` is allowed only if the
     intermediate tether from ``C_{i-1}`` to the new point is feasible (IV.A.1.iv). Dynamic
     programming (``exhaustive``, and ``auto`` unless huge) or Tabu search (``tabu``).
+    The intermediate tether of ``C_i`` is the candidate tether of ``C_{i-1}`` to the new
+    point, so the inner loop runs once per (configuration, connectivity point).
+
+    Allocation (:mod:`~tetherswarm.planning.allocation`): exact bottleneck assignment at the
+    first tether and at every switch, order kept between consecutive tethers to the same
+    point; ``allocation="ga"`` searches the switches jointly on eq. (4). When re-planning, the
+    first tether is always optimised (the planner does not know the current tether's order).
+    Sensor legs follow the visibility graph whatever ``path_method`` is.
     """
     params = params or PlannerParams()
     configs = tuple(configurations)
@@ -226,8 +234,9 @@ def plan_tethers(
             p_GN=c.p_GN,
             p_rider=rider,
             keep_order=t > 0 and pending[t - 1][0].connectivity_point == c.connectivity_point,
+            label=f"configuration C{i}: {kind} tether to {c.connectivity_point}",
         )
-        for t, (c, _, _, rider) in enumerate(pending)
+        for t, (c, i, kind, rider) in enumerate(pending)
     ]
     if params.allocation == "ga":
         alloc = allocate_ga(
