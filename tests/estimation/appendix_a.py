@@ -8,7 +8,7 @@ import numpy as np
 
 from tetherswarm.control.interfaces import Commands, Measurements, Roster
 from tetherswarm.estimation.belief import Belief, propagate
-from tetherswarm.models.motion import MotionModel, command_to
+from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm
 from tetherswarm.world import Landmark, World
@@ -22,6 +22,8 @@ class Trial:
     world: World
     sensing: SensingModel
     sim: SimulatedSwarm
+    direction: float  # tether direction gamma [rad]
+    p_goal: np.ndarray  # node positions (n_nodes, 2)
 
 
 def tether_trial(
@@ -61,4 +63,106 @@ def tether_trial(
     executed = sim.execute(Commands(np.arange(1, n_nodes + 1), turn, dist))
     prior = propagate(Belief.exact(X0), executed, motion)
     meas = sim.sense()
-    return Trial(meas, prior, sim.truth_X_GM(), world, sensing, sim)
+    return Trial(meas, prior, sim.truth_X_GM(), world, sensing, sim, float(gamma), p_goal)
+
+
+def scaled_motion(factor: float) -> MotionModel:
+    """The default motion noise with every coefficient scaled by ``factor``."""
+    d = MotionNoise()
+    return MotionModel(
+        MotionNoise(d.k_turn * factor, d.sigma_turn0 * factor, d.k_dist * factor,
+                    d.k_drift * factor)
+    )  # fmt: skip
+
+
+@dataclass
+class Study:
+    """Per-trial, per-node results of an Appendix A study (tether frame: along, cross)."""
+
+    err: dict[str, np.ndarray]  # method -> (N, nodes, 3) along, cross, heading errors
+    dist: dict[str, np.ndarray]  # method -> (N, nodes) Euclidean position errors [mm]
+    nees: dict[str, np.ndarray]  # method -> (N, nodes) with the estimator's own covariance
+    localized: np.ndarray  # (N, nodes) joint's flags
+    crlb: np.ndarray | None  # (N, nodes, 3, 3) at the truth, in G
+    prior_err: np.ndarray  # (N, nodes, 3) G frame
+    prior_nees: np.ndarray  # (N, nodes)
+    extra: dict[str, np.ndarray]
+
+    @property
+    def connected(self) -> np.ndarray:
+        """Trials whose whole tether was localized."""
+        return self.localized.all(axis=1)
+
+
+def run_study(
+    n_trials: int,
+    seed: int,
+    *,
+    methods: tuple[str, ...] = ("joint", "paper"),
+    with_crlb: bool = True,
+    ml: bool = False,
+    **trial_kw: object,
+) -> Study:
+    """Seeded Appendix A trials; each trial has its own spawned stream.
+
+    ``ml``: also run the joint estimator with a prior inflated 1e8 times (maximum
+    likelihood from the readings alone) and the matching bound, under ``extra``.
+    """
+    from tetherswarm.estimation.crlb import crlb, fisher_information
+    from tetherswarm.estimation.joint import floor_cov
+    from tetherswarm.estimation.localization import localize
+    from tetherswarm.estimation.types import LocalizerParams
+    from tetherswarm.geometry.se2 import rot2, wrap_angle
+
+    out_err: dict[str, list] = {m: [] for m in methods}
+    out_dist: dict[str, list] = {m: [] for m in methods}
+    out_nees: dict[str, list] = {m: [] for m in methods}
+    loc, bounds, perr, pnees = [], [], [], []
+    extra: dict[str, list] = {"ml_se": [], "ml_crlb": [], "pred_bias": []}
+    for ss in np.random.SeedSequence(seed).spawn(n_trials):
+        t = tether_trial(rng=np.random.default_rng(ss), **trial_kw)  # type: ignore[arg-type]
+        R = rot2(-t.direction)
+        for m in methods:
+            p = LocalizerParams(method=m)  # type: ignore[arg-type]
+            est = localize(t.measurements, t.prior, t.world, t.sensing, p)
+            e = est.X_GM[1:] - t.truth[1:]
+            e[:, 2] = wrap_angle(e[:, 2])
+            out_err[m].append(np.column_stack([e[:, :2] @ R.T, e[:, 2]]))
+            out_dist[m].append(np.hypot(e[:, 0], e[:, 1]))
+            out_nees[m].append(
+                np.einsum("ki,ki->k", e, np.linalg.solve(est.cov[1:], e[..., None])[..., 0])
+            )
+            if m == "joint":
+                loc.append(est.localized[1:])
+        ep = t.prior.X_GM[1:] - t.truth[1:]
+        ep[:, 2] = wrap_angle(ep[:, 2])
+        perr.append(ep)
+        pnees.append(
+            np.einsum("ki,ki->k", ep, np.linalg.solve(t.prior.cov[1:], ep[..., None])[..., 0])
+        )
+        if with_crlb:
+            bounds.append(crlb(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)[1:])
+            # Mean error the prior's own error causes through the MAP gain (linearised).
+            H = fisher_information(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)
+            Pinv = np.linalg.inv(floor_cov(t.prior.cov[1:], LocalizerParams()))
+            g = np.einsum("kij,kj->ki", Pinv, ep).reshape(-1)
+            pred = np.linalg.solve(H, g).reshape(-1, 3)
+            extra["pred_bias"].append(np.column_stack([pred[:, :2] @ R.T, pred[:, 2]]))
+        if ml:
+            wide = Belief(t.prior.X_GM, t.prior.cov * 1e8, t.prior.moved)
+            est = localize(t.measurements, wide, t.world, t.sensing,
+                           LocalizerParams(method="joint"))  # fmt: skip
+            e = est.X_GM[1:, :2] - t.truth[1:, :2]
+            extra["ml_se"].append((e**2).sum(axis=1))
+            b = crlb(t.truth, t.measurements, wide.cov, t.world, t.sensing)[1:]
+            extra["ml_crlb"].append(np.trace(b[:, :2, :2], axis1=1, axis2=2))
+    return Study(
+        err={m: np.array(v) for m, v in out_err.items()},
+        dist={m: np.array(v) for m, v in out_dist.items()},
+        nees={m: np.array(v) for m, v in out_nees.items()},
+        localized=np.array(loc) if loc else np.zeros((n_trials, 0), bool),
+        crlb=np.array(bounds) if with_crlb else None,
+        prior_err=np.array(perr),
+        prior_nees=np.array(pnees),
+        extra={k: np.array(v) for k, v in extra.items() if v},
+    )

@@ -398,7 +398,7 @@ def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatAr
         flat = c[v]
         if len(flat) == 0:
             continue
-        E = np.zeros((n_var, len(flat)))
+        E = np.zeros((n_var, len(flat)), order="F")  # SuperLU solves F-order RHS ~5x faster
         E[flat, np.arange(len(flat))] = 1.0
         S = lu.solve(E)  # (n_var, len(flat))
         # position of each valid column of the batch inside S

@@ -1,0 +1,246 @@
+"""Appendix A studies: straight tethers of sensors driven open loop from the connectivity point.
+
+Every study is seeded (one spawned stream per trial). Findings are printed (run with ``-s``)
+and asserted as properties with wide, seeded statistical bands.
+"""
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from tetherswarm.estimation.metrics import mean_ci
+
+from .appendix_a import Study, run_study, scaled_motion
+
+N_TRIALS = 1000
+METHODS = ("joint", "paper")
+
+
+def _band(x: np.ndarray, family: int, level: float = 0.99) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column mean and Bonferroni half-width (family-wise ``level``) of ``x (N, ...)``."""
+    n = len(x)
+    q = stats.t.ppf(1.0 - (1.0 - level) / (2 * family), n - 1)
+    return x.mean(axis=0), q * x.std(axis=0, ddof=1) / np.sqrt(n)
+
+
+def _position_ratio(s: Study, method: str, rows: np.ndarray) -> np.ndarray:
+    """Per-node MSE / CRLB trace (positions) over the selected trials."""
+    se = s.dist[method][rows] ** 2
+    assert s.crlb is not None
+    bt = np.trace(s.crlb[rows][:, :, :2, :2], axis1=2, axis2=3)
+    return se.mean(axis=0) / bt.mean(axis=0)
+
+
+def _total_ratio(s: Study, method: str, rows: np.ndarray) -> float:
+    se = s.dist[method][rows] ** 2
+    assert s.crlb is not None
+    bt = np.trace(s.crlb[rows][:, :, :2, :2], axis1=2, axis2=3)
+    return float(se.sum(axis=1).mean() / bt.sum(axis=1).mean())
+
+
+@pytest.fixture(scope="module")
+def default_study() -> Study:
+    """1,000 trials, 500 mm, 5 nodes, home base, the DEFAULT motion noise."""
+    return run_study(N_TRIALS, 20221, ml=True)
+
+
+@pytest.fixture(scope="module")
+def consistent_study() -> Study:
+    """500 trials as ``default_study`` with the motion noise scaled by 0.2: the first-order Gaussian prior
+    of ``propagate`` is then consistent with the true motion errors (and no tether breaks)."""
+    return run_study(500, 20222, motion=scaled_motion(0.2))
+
+
+# --------------------------------------------------------------------------------------
+# Default motion noise
+# --------------------------------------------------------------------------------------
+def test_report_default_study(default_study):
+    s = default_study
+    c = s.connected
+    print(f"\n[Appendix A, default noise] tethers fully connected: {c.mean():.3f}")
+    for m in METHODS:
+        print(
+            f"  {m}: MSE/CRLB (positions) connected trials {_total_ratio(s, m, c):.3f} "
+            f"per node {np.round(_position_ratio(s, m, c), 3).tolist()}; "
+            f"all trials {_total_ratio(s, m, np.ones(len(c), bool)):.3f}"
+        )
+        print(f"  {m}: mean error per node (all) {s.dist[m].mean(axis=0).round(2).tolist()} mm")
+    print(f"  prior NEES per node (3 expected) {s.prior_nees.mean(axis=0).round(2).tolist()}")
+    ml = s.extra["ml_se"][c].mean(axis=0) / s.extra["ml_crlb"][c].mean(axis=0)
+    print(f"  readings-only ML: MSE/CRLB per node {ml.round(3).tolist()}")
+    assert c.mean() > 0.5  # the study is about connected tethers: most must connect
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_error_grows_with_distance_from_connectivity_point(default_study, method):
+    """Appendix A (a): the localization error accumulates along the tether."""
+    d = default_study.dist[method]
+    ci = [mean_ci(d[:, k]) for k in range(d.shape[1])]
+    for k in range(len(ci) - 1):
+        assert ci[k + 1][2] > ci[k][3], f"node {k + 2} not above node {k + 1}: {ci}"
+
+
+def test_joint_is_efficient_for_the_readings(default_study):
+    """With the default noise the joint estimator is efficient for what it is given.
+
+    Its readings-only variant (prior inflated 1e8x: maximum likelihood) attains its own CRLB
+    within 10 %, and the prior only helps. Where the prior is consistent (node 1, whose
+    prior NEES is ~3), the MAP is within 10 % of the CRLB too. Farther out the MAP exceeds
+    the CRLB (printed in the report): the dead-reckoned first-order Gaussian prior is
+    overconfident there (prior NEES well above 3 at the tip: the heading drift of the default
+    noise makes the true error banana-shaped), so no estimator trusting it attains the bound
+    computed from it.
+    """
+    s = default_study
+    c = s.connected
+    ml_se = s.extra["ml_se"][c]
+    ml_ratio = ml_se.sum(axis=1).mean() / s.extra["ml_crlb"][c].sum(axis=1).mean()
+    assert abs(ml_ratio - 1.0) < 0.1, ml_ratio
+    map_se = s.dist["joint"][c] ** 2
+    assert np.all(map_se.mean(axis=0) < ml_se.mean(axis=0))
+    ratio = _position_ratio(s, "joint", c)
+    assert abs(ratio[0] - 1.0) < 0.1, ratio
+    # The diagnosis: the prior is consistent at node 1 and overconfident at the tip.
+    lo1, hi1 = mean_ci(s.prior_nees[:, 0])[2:]
+    assert lo1 < 3.0 < hi1 + 0.15
+    assert mean_ci(s.prior_nees[:, -1])[2] > 3.0
+
+
+def test_joint_bias_is_the_priors(default_study):
+    """At the default noise the joint estimate's mean error is the prior's mean error carried
+    through the MAP gain (the dead-reckoned pose overshoots the true mean, ``E cos < 1``);
+    the estimator adds no bias of its own."""
+    s = default_study
+    c = s.connected
+    resid = s.err["joint"][c] - s.extra["pred_bias"][c]
+    mean, half = _band(resid, family=resid.shape[1] * 3)
+    assert np.all(np.abs(mean) < half), (mean, half)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_headings_from_mutual_bearings_default_noise(default_study, method):
+    """Headings of localized sensors: unbiased, and far better than dead reckoning.
+
+    The paper's estimator gets relative headings (mutual bearings in the local topology) as
+    well as the joint one; its absolute headings also carry the rotation error of the
+    superimposition onto the dead-reckoned positions.
+    """
+    s = default_study
+    loc = s.localized
+    th = s.err[method][:, :, 2]
+    gain = {"joint": 2.5, "paper": 1.5}[method]
+    for k in range(th.shape[1]):
+        x = th[loc[:, k], k]
+        mean, half = _band(x, family=th.shape[1])
+        assert abs(mean) < half, (k, mean, half)
+        prior_rms = np.sqrt(np.mean(s.prior_err[loc[:, k], k, 2] ** 2))
+        assert np.sqrt(np.mean(x**2)) < prior_rms / gain
+    both = loc[:, 1:] & loc[:, :-1]
+    rel = {m: np.sqrt(np.mean(np.diff(s.err[m][:, :, 2], axis=1)[both] ** 2)) for m in METHODS}
+    print(f"\n[headings] rms relative heading error of neighbours: {rel}")
+    assert rel[method] < 1.3 * rel["joint"]
+
+
+# --------------------------------------------------------------------------------------
+# Consistent prior (motion noise x 0.2)
+# --------------------------------------------------------------------------------------
+@pytest.mark.slow
+def test_joint_attains_the_crlb(consistent_study):
+    """Joint MSE within 10 % of the CRLB trace, positions and headings; NEES ~ 3."""
+    s = consistent_study
+    rows = np.ones(len(s.connected), dtype=bool)
+    assert s.connected.all()
+    total = _total_ratio(s, "joint", rows)
+    per_node = _position_ratio(s, "joint", rows)
+    print(f"\n[Appendix A, noise x0.2] joint MSE/CRLB {total:.3f} per node {per_node.round(3)}")
+    assert abs(total - 1.0) < 0.1
+    assert np.all(np.abs(per_node - 1.0) < 0.15)
+    assert s.crlb is not None
+    th_ratio = np.mean(s.err["joint"][:, :, 2] ** 2) / np.mean(s.crlb[:, :, 2, 2])
+    assert abs(th_ratio - 1.0) < 0.1
+    nees = s.nees["joint"].mean()
+    assert 2.7 < nees < 3.3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", METHODS)
+def test_estimators_are_unbiased_with_a_consistent_prior(consistent_study, method):
+    """Along-track, cross-track and heading mean errors within the family-wise 99 % band."""
+    e = consistent_study.err[method]
+    mean, half = _band(e, family=e.shape[1] * 3)
+    assert np.all(np.abs(mean) < half), (mean, half)
+
+
+@pytest.mark.slow
+def test_paper_estimator_ratio(consistent_study, default_study):
+    """The paper's estimator cannot beat the bound; its ratio is reported whatever it is."""
+    for name, s in (("noise x0.2", consistent_study), ("default", default_study)):
+        c = s.connected
+        r = _total_ratio(s, "paper", c)
+        rj = _total_ratio(s, "joint", c)
+        print(f"\n[Appendix A, {name}] paper MSE/CRLB {r:.3f} (joint {rj:.3f}), "
+              f"per node {_position_ratio(s, 'paper', c).round(2).tolist()}")  # fmt: skip
+        assert r > 0.9
+        assert r > rj
+
+
+# --------------------------------------------------------------------------------------
+# Connectivity to landmarks, number of nodes
+# --------------------------------------------------------------------------------------
+def _slope(s: Study, method: str, spacing: float) -> tuple[float, float]:
+    """Rate of growth of the error with distance [mm/mm] and its std error (connected trials)."""
+    d = s.dist[method][s.connected]
+    n_nodes = d.shape[1]
+    x = np.tile(spacing * np.arange(1, n_nodes + 1), len(d))
+    res = stats.linregress(x, d.reshape(-1))
+    return float(res.slope), float(res.stderr)
+
+
+@pytest.mark.slow
+def test_landmark_connectivity_grows_faster():
+    """Appendix A (b): a landmark at the connectivity point instead of the home base.
+
+    The home-base sensor measures bearings in a known frame; a landmark does not measure, so
+    the tether's rotation about it is left to the members' priors: the error grows faster.
+    Larger landmark variance adds to it, but only a little (paired trials, same noise draws).
+    """
+    n = 200
+    studies = {"L0": run_study(n, 77, methods=("joint",), with_crlb=False)}
+    for scale in (1.0, 2.0, 3.0):
+        studies[f"L1x{scale:g}"] = run_study(
+            n, 77, methods=("joint",), with_crlb=False, landmark_scale=scale
+        )
+    slopes = {k: _slope(s, "joint", 100.0) for k, s in studies.items()}
+    print("\n[Appendix A (b)] joint error growth [mm per mm]:",
+          {k: (round(v[0], 4), round(v[1], 4)) for k, v in slopes.items()})  # fmt: skip
+    for k, s in studies.items():
+        print(f"  {k}: mean error per node {s.dist['joint'].mean(axis=0).round(2).tolist()}")
+    assert slopes["L1x1"][0] - slopes["L0"][0] > 3 * np.hypot(slopes["L1x1"][1], slopes["L0"][1])
+    # Paired: same seeds, larger landmark variance -> larger tip error on average.
+    tip = {k: s.dist["joint"][:, -1] for k, s in studies.items()}
+    for a, b in (("L1x1", "L1x2"), ("L1x2", "L1x3")):
+        both = studies[a].connected & studies[b].connected
+        lo = mean_ci(tip[b][both] - tip[a][both])[2]
+        assert lo > 0.0, (a, b)
+
+
+@pytest.mark.slow
+def test_tip_error_versus_number_of_nodes():
+    """Appendix A (c): tip error for 3..10 nodes over 500 mm (the paper: unchanged).
+
+    Ours decreases: with node spacing below z_max / 2 every node also measures its second and
+    further neighbours, and those redundant readings slow the accumulation of bearing errors;
+    with few nodes the tether also breaks more often under the default motion noise.
+    """
+    n = 150
+    tips, frac = {}, {}
+    for n_nodes in range(3, 11):
+        s = run_study(n, 300 + n_nodes, methods=("joint",), with_crlb=False, n_nodes=n_nodes)
+        c = s.connected
+        tips[n_nodes] = mean_ci(s.dist["joint"][c, -1])
+        frac[n_nodes] = c.mean()
+    print("\n[Appendix A (c)] tip error (connected tethers) mean [99% CI] and connected fraction:")
+    for k, v in tips.items():
+        print(f"  n_N={k:2d}: {v[0]:6.2f} [{v[2]:6.2f}, {v[3]:6.2f}] mm, connected {frac[k]:.2f}")
+    assert tips[10][3] < tips[5][2]  # 10 nodes: clearly below 5 nodes
+    assert frac[10] > frac[3]
