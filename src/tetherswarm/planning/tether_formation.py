@@ -78,6 +78,43 @@ def place_nodes(path: ArrayLike, spacing: float, n_nodes: int) -> FloatArray:
     return np.vstack([inner, p[-1:]])
 
 
+def place_nodes_around_corners(path: ArrayLike, spacing: float, region: Region) -> FloatArray:
+    """Nodes along a bent path that keep every link in sight: eq. (11) plus corner nodes.
+
+    Walking from the connectivity point, the next node goes ``spacing`` further along the
+    path, unless the straight link to it would cut an obstacle's corner; then it goes on the
+    last path vertex before that point (vertices of the visibility-graph path lie on the
+    clearance-inflated obstacles, so both links around a corner are in sight). The last node
+    is the path's end. On a straight path this is exactly :func:`place_nodes`, eq. (13)'s
+    count; each corner it has to honour costs at most one node more.
+
+    >>> place_nodes_around_corners([[0, 0], [250, 0]], 100.0, Region([])).tolist()
+    [[100.0, 0.0], [200.0, 0.0], [250.0, 0.0]]
+    """
+    p = np.asarray(path, dtype=float)
+    if len(p) < 2:
+        return p[-1:].copy()
+    seg = np.hypot(*np.diff(p, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    total = float(cum[-1])
+    nodes: list[FloatArray] = []
+    s = 0.0
+    here = p[0]
+    while total - s > LENGTH_TOLERANCE:
+        t = min(s + spacing, total)
+        q = p[-1] if t >= total - LENGTH_TOLERANCE else points_at_arc_length(p, [t])[0]
+        if not region.line_of_sight(here[None], q[None])[0]:
+            between = np.flatnonzero((cum > s + LENGTH_TOLERANCE) & (cum < t - LENGTH_TOLERANCE))
+            if len(between):
+                t = float(cum[between[-1]])
+                q = p[between[-1]]
+        nodes.append(q)
+        here, s = q, t
+    if not nodes:
+        nodes.append(p[-1])
+    return np.asarray(nodes)
+
+
 def default_delta(variance_scale: float, *, home_base: bool) -> float:
     """Default error-accumulation rate ``delta(L)`` of eq. (10), relative to the home base.
 
@@ -233,6 +270,10 @@ def form_tether(
     n = n_tether_nodes(length, params.sensing_range, params.safety_factor)
     p_GN = place_nodes(path, params.spacing, n)
     problem = check_chain(a, p_GN, region, params.sensing_range)
+    if problem and len(path) > 2:
+        # A bent path: eq. (11)'s nodes cut the corners; honour them with a node each.
+        p_GN = place_nodes_around_corners(path, params.spacing, region)
+        problem = check_chain(a, p_GN, region, params.sensing_range)
     return TetherCandidate(
         connectivity_point,
         a,
