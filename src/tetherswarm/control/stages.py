@@ -1,0 +1,616 @@
+"""The stages of the tether strategy (paper IV.B) and sensor correction (IV.C (i)).
+
+A :class:`Team` is the controller's side of one run: the door to the robots
+(:class:`~tetherswarm.control.interfaces.SwarmIO`), the team's :class:`Belief`, the models
+whose noise parameters the team knows, and the :class:`RunLog` being written. The stage
+functions below move the team through it:
+
+- :func:`place_tether`: the tether-motion stage (sensors to an intermediate tether, the swarm
+  still) and the sensor part of the initial swarm-motion stage (sensors to the final tether in
+  the same ``execute`` calls as the robots' move to ``C_i``), with local feedback: guarded
+  drops, formation from the connectivity point outward, then :func:`correct_sensors`;
+- :func:`closed_loop`: Algorithm 1.
+
+Nothing here reads the truth: every position used is the belief, every fact a report.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tetherswarm.control.interfaces import (
+    HOME,
+    Commands,
+    Executed,
+    Measurements,
+    Roster,
+    SwarmIO,
+)
+from tetherswarm.control.log import Checkpoint, ConfigurationLog, Event, PlacementRecord, RunLog
+from tetherswarm.control.params import ControllerParams
+from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.estimation.localization import localize
+from tetherswarm.estimation.metrics import estimated_motion_error
+from tetherswarm.estimation.types import Estimate
+from tetherswarm.models.motion import MotionModel, command_to
+from tetherswarm.models.sensing import SensingModel
+from tetherswarm.planning.types import Plan, Tether
+from tetherswarm.world import HOME_BASE_ID, World
+
+FloatArray = NDArray[np.float64]
+
+#: Guard thresholds are capped at this fraction of ``z_max``: a dropped sensor stays in range
+#: of its predecessor with a margin of many distance-noise standard deviations.
+GUARD_CAP_FRACTION = 0.9
+#: A move "extends" the chain (and is guarded) when it takes the sensor at least this much
+#: farther from its predecessor [mm]; below it, noise alone would fire the guard at once.
+EXTEND_MARGIN = 5.0
+#: Planned moves shorter than this are not commanded [mm].
+MIN_MOVE = 1e-6
+#: Smallest tolerance of "off its node" [mm]: about twice the localization error of a tether
+#: node, so that sensor correction does not chase estimation noise.
+MIN_NODE_TOLERANCE = 3.0
+
+
+def node_tolerance(sensing_range: float, spacing: float) -> float:
+    """Distance from its node at which a sensor counts as off it [mm].
+
+    Two neighbours each off by ``m`` are at most ``spacing + 2 m`` apart; the chain breaks
+    at ``m = (z_max - spacing) / 2``. Correction starts at half of that.
+
+    >>> node_tolerance(200.0, 100.0)
+    25.0
+    """
+    return max(0.25 * (sensing_range - spacing), MIN_NODE_TOLERANCE)
+
+
+@dataclass
+class Team:
+    """The controller's side of a run: robots (through ``io``), belief, models and log.
+
+    Parameters
+    ----------
+    io : SwarmIO
+        The robots; the only source of facts.
+    belief : Belief
+        What the team believes of every member (updated by :meth:`execute` and
+        :meth:`localize`).
+    motion, sensing : MotionModel, SensingModel
+        Models with the noise parameters the team knows.
+    params : ControllerParams
+    log : RunLog
+    world : World or None
+        The known world (landmark map, known obstacles) the estimator uses; None for a team
+        that never localizes.
+    on_checkpoint : callable or None
+        Called with every :class:`Checkpoint`.
+    """
+
+    io: SwarmIO
+    belief: Belief
+    motion: MotionModel
+    sensing: SensingModel
+    params: ControllerParams
+    log: RunLog
+    world: World | None = None
+    on_checkpoint: Callable[[Checkpoint], None] | None = None
+    #: Estimate and readings of the latest localization, while nobody has moved since.
+    fresh: tuple[Estimate, Measurements] | None = None
+    #: Obstacles (vertex arrays) the robots reported, in order.
+    revealed: list[FloatArray] = field(default_factory=list)
+    #: Members that stopped responding.
+    lost: set[int] = field(default_factory=set)
+    #: Events not yet shown to a re-planner.
+    pending: list[Event] = field(default_factory=list)
+    #: Sensors (0-based) that served on a tether.
+    served: set[int] = field(default_factory=set)
+
+    @property
+    def roster(self) -> Roster:
+        """Member numbering."""
+        return self.io.roster
+
+    # --- the two doors ---------------------------------------------------------------------
+    def execute(self, commands: Commands) -> Executed | None:
+        """Send ``commands``; dead-reckon the reports into the belief; note surprises."""
+        if len(commands) == 0:
+            return None
+        t0 = time.perf_counter()
+        executed = self.io.execute(commands)
+        self.log.timings["simulation"] += time.perf_counter() - t0
+        self.log.n_execute += 1
+        self.belief = propagate(self.belief, executed, self.motion)
+        self.fresh = None
+        self._note(commands, executed)
+        return executed
+
+    def localize(self) -> tuple[Estimate, Measurements]:
+        """Localize the merged team (home base, robots, sensors); the belief becomes it.
+
+        Reuses the latest estimate while nobody has moved since it was made.
+        """
+        if self.fresh is not None:
+            return self.fresh
+        if self.world is None:
+            raise ValueError("Team.localize: the team has no map (world)")
+        t0 = time.perf_counter()
+        measurements = self.io.sense()
+        t1 = time.perf_counter()
+        estimate = localize(
+            measurements, self.belief, self.world, self.sensing, self.params.localizer
+        )
+        self.log.timings["sensing"] += t1 - t0
+        self.log.timings["localization"] += time.perf_counter() - t1
+        self.log.n_sense += 1
+        self.log.n_localize += 1
+        # Every member with a reading takes the estimate. Members of a component linked to no
+        # fixed reference (``localized`` False) get it too: it fuses their readings with the
+        # priors, so the still swarm is the sensors' temporary base (IV.C (i)).
+        m = np.unique(
+            np.concatenate([measurements.observer, measurements.target, measurements.lm_observer])
+        )
+        m = m[m != HOME]
+        self.belief = self.belief.replace(m, estimate.X_GM[m], estimate.cov[m])
+        self.fresh = (estimate, measurements)
+        return self.fresh
+
+    def checkpoint(self, checkpoint: Checkpoint) -> None:
+        """Hand a checkpoint to the experiment layer (if it listens)."""
+        if self.on_checkpoint is not None:
+            self.on_checkpoint(checkpoint)
+
+    def record(self, event: Event) -> None:
+        """Log an event and queue it for the re-planner."""
+        self.log.events.append(event)
+        self.pending.append(event)
+
+    def _note(self, commands: Commands, executed: Executed) -> None:
+        i, stage = commands.configuration, commands.stage
+        if executed.revealed:
+            self.revealed.extend(np.asarray(v, dtype=float) for v in executed.revealed)
+            touching: list[int] = (
+                executed.members[executed.contact].tolist() if len(executed.contact) else []
+            )
+            self.record(
+                Event(
+                    "obstacle_revealed", i, stage, tuple(int(w) for w in touching),
+                    f"{len(executed.revealed)} obstacle(s) perceived",
+                )
+            )  # fmt: skip
+        if len(executed.failed) and executed.failed.any():
+            new = [int(m) for m in executed.members[executed.failed] if int(m) not in self.lost]
+            if new:
+                self.lost.update(new)
+                names = ", ".join(self.roster.name(m) for m in new)
+                self.record(Event("member_lost", i, stage, tuple(new), f"{names} not responding"))
+        if executed.contact.any() and not executed.revealed:
+            who = tuple(int(m) for m in executed.members[executed.contact])
+            self.record(Event("contact", i, stage, who, "stopped at an obstacle"))
+
+
+# --- moves -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Tags:
+    """What every ``execute`` carries for the robots' log (see :class:`Commands`)."""
+
+    stage: str
+    configuration: int
+    connectivity_point: str | None = None
+    chain: tuple[int, ...] = ()
+
+
+def sensed_pairs(measurements: Measurements | None) -> set[tuple[int, int]] | None:
+    """Unordered member pairs with a reading between them (None: no readings known)."""
+    if measurements is None:
+        return None
+    a, b = measurements.observer.tolist(), measurements.target.tolist()
+    return {(min(x, y), max(x, y)) for x, y in zip(a, b, strict=True)}
+
+
+def move_round(
+    team: Team,
+    goals: Mapping[int, FloatArray],
+    *,
+    predecessor: Mapping[int, int],
+    tags: Tags,
+    spacing: float = np.inf,
+    max_step: float = np.inf,
+) -> Executed | None:
+    """One simultaneous ``execute``: every member in ``goals`` moves toward its goal.
+
+    Each command goes from the member's belief to its goal, shortened to ``max_step`` [mm].
+    Members listed in ``predecessor`` (member -> its chain predecessor) whose move takes them
+    farther from the predecessor by more than :data:`EXTEND_MARGIN` are guarded (DESIGN
+    "Sensor placement keeps the chain"): they stop where the *measured* distance to the
+    predecessor reaches the planned one (from their goal to where the predecessor will be),
+    or the node ``spacing`` if that is larger, capped at ``GUARD_CAP_FRACTION z_max``. No
+    guard against a predecessor the member does not read now (the guard would fire at once).
+    """
+    if not goals:
+        return None
+    members = np.array(sorted(goals), dtype=np.int64)
+    p_goal = np.array([goals[int(m)] for m in members], dtype=float).reshape(-1, 2)
+    X = team.belief.X_GM
+    delta = p_goal - X[members, :2]
+    length = np.hypot(delta[:, 0], delta[:, 1])
+    scale = np.where(length > max_step, max_step / np.maximum(length, MIN_MOVE), 1.0)
+    p_goal = X[members, :2] + scale[:, None] * delta
+    turn, distance = command_to(X[members], p_goal)
+    keep = distance > MIN_MOVE
+    members, turn, distance, p_goal = members[keep], turn[keep], distance[keep], p_goal[keep]
+    if len(members) == 0:
+        return None
+    cap = GUARD_CAP_FRACTION * team.sensing.sensing_range
+    pairs = sensed_pairs(team.fresh[1] if team.fresh is not None else None)
+    end_of = {int(m): p_goal[k] for k, m in enumerate(members)}
+    guard_member = np.full(len(members), -1, dtype=np.int64)
+    guard_distance = np.full(len(members), np.inf)
+    for k, m in enumerate(members.tolist()):
+        pred = predecessor.get(m)
+        if pred is None or (pairs is not None and (min(m, pred), max(m, pred)) not in pairs):
+            continue
+        p_pred_start = X[pred, :2]
+        p_pred_end = end_of.get(pred, p_pred_start)
+        start = float(np.hypot(*(X[m, :2] - p_pred_start)))
+        end = float(np.hypot(*(p_goal[k] - p_pred_end)))
+        if end - start > EXTEND_MARGIN and start < cap:
+            guard_member[k] = pred
+            guard_distance[k] = min(max(end, spacing), cap)
+    commands = Commands(
+        members,
+        turn,
+        distance,
+        guard_member=guard_member,
+        guard_distance=guard_distance,
+        stage=tags.stage,
+        configuration=tags.configuration,
+        connectivity_point=tags.connectivity_point,
+        chain=tags.chain,
+    )
+    return team.execute(commands)
+
+
+def tether_chain(tether: Tether, roster: Roster) -> tuple[int, ...]:
+    """Member indices of a tether's nodes, from the connectivity point outward."""
+    return tuple(roster.sensor_member(s) for s in tether.sensors)
+
+
+def chain_predecessors(chain: Sequence[int], connectivity_point: str) -> dict[int, int]:
+    """Member -> its predecessor on the chain (the home base for node 1 of an L0 tether).
+
+    Node 1 of a landmark tether has no member predecessor (the landmark is passive).
+
+    >>> chain_predecessors((5, 7, 6), "L0"), chain_predecessors((5, 7), "L1")
+    ({5: 0, 7: 5, 6: 7}, {7: 5})
+    """
+    pred: dict[int, int] = {}
+    for j, m in enumerate(chain):
+        if j > 0:
+            pred[m] = chain[j - 1]
+        elif connectivity_point == HOME_BASE_ID:
+            pred[m] = HOME
+    return pred
+
+
+def point_along(polyline: FloatArray, s: float) -> FloatArray:
+    """Return the point at arc length ``s`` [mm] along ``polyline (k, 2)`` (clamped).
+
+    >>> point_along(np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]), 15.0).tolist()
+    [10.0, 5.0]
+    """
+    seg = np.hypot(*np.diff(polyline, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    if s <= 0.0 or cum[-1] == 0.0:
+        return np.asarray(polyline[0], dtype=float)
+    if s >= cum[-1]:
+        return np.asarray(polyline[-1], dtype=float)
+    j = int(np.searchsorted(cum, s, side="right")) - 1
+    f = (s - cum[j]) / seg[j]
+    return np.asarray(polyline[j] + f * (polyline[j + 1] - polyline[j]), dtype=float)
+
+
+def _legs(plan: Plan, t: int, n_sensors: int) -> dict[int, FloatArray]:
+    """Return the planned leg (polyline, eq. 5) of every sensor that moves for tether ``t``."""
+    W0 = plan.sensor_paths[:, t]
+    W1 = plan.sensor_paths[:, t + 1]
+    legs: dict[int, FloatArray] = {}
+    for s in range(n_sensors):
+        if np.hypot(*(W1[s] - W0[s])) <= MIN_MOVE:
+            continue
+        leg = np.asarray(plan.sensor_legs[s][t], dtype=float) if plan.sensor_legs else None
+        if leg is None or len(leg) < 2:
+            leg = np.vstack([W0[s], W1[s]])
+        if not np.allclose(leg[-1], W1[s]):
+            leg = np.vstack([leg, W1[s]])
+        legs[s] = leg
+    return legs
+
+
+def _ride_and_drop(
+    team: Team,
+    legs: Mapping[int, FloatArray],
+    *,
+    predecessor: Mapping[int, int],
+    robot_goals: FloatArray | None,
+    tags: Tags,
+    spacing: float,
+) -> int:
+    """Execute sensor legs vertex by vertex, end-aligned, robots in the last ``execute``.
+
+    All sensors arrive together; the robots move with the sensors' last segments (one time
+    parameterisation).
+
+    Returns the number of guards that fired; a sensor whose guard fired is dropped there
+    and skips the rest of its leg.
+    """
+    roster = team.roster
+    n_rounds = max([len(g) - 1 for g in legs.values()], default=0)
+    if robot_goals is not None:
+        n_rounds = max(n_rounds, 1)
+    dropped: set[int] = set()
+    fired_total = 0
+    for r in range(n_rounds):
+        goals: dict[int, FloatArray] = {}
+        for s, leg in legs.items():
+            j = r - (n_rounds - (len(leg) - 1))
+            m = roster.sensor_member(s)
+            if j >= 0 and m not in dropped:
+                goals[m] = np.asarray(leg[j + 1], dtype=float)
+        if robot_goals is not None and r == n_rounds - 1:
+            for k, m in enumerate(roster.robots.tolist()):
+                goals[m] = robot_goals[k]
+        executed = move_round(team, goals, predecessor=predecessor, tags=tags, spacing=spacing)
+        if executed is not None and executed.guarded.any():
+            fired = executed.members[executed.guarded]
+            dropped.update(int(m) for m in fired)
+            fired_total += len(fired)
+    return fired_total
+
+
+def _convoy(
+    team: Team,
+    legs: Mapping[int, FloatArray],
+    *,
+    predecessor: Mapping[int, int],
+    tags: Tags,
+    spacing: float,
+    max_step: float,
+) -> int:
+    """Collaborative tether motion with the swarm still (IV.B.1): steps, localized between.
+
+    All moving sensors advance together along their legs in ``R`` rounds (round ``r`` to the
+    point at ``r / R`` of each leg, so they arrive together and no step exceeds ``max_step``);
+    every round is commanded from the latest estimate, made with the still swarm as the
+    temporary base, so no sensor crosses the map blind. Returns the guards that fired.
+    """
+    roster = team.roster
+    length = {s: float(np.hypot(*np.diff(leg, axis=0).T).sum()) for s, leg in legs.items()}
+    n_rounds = max(1, int(np.ceil(max(length.values(), default=0.0) / max_step - 1e-9)))
+    fired_total = 0
+    for r in range(1, n_rounds + 1):
+        if r > 1:
+            team.localize()
+        goals = {
+            roster.sensor_member(s): point_along(leg, length[s] * r / n_rounds)
+            for s, leg in legs.items()
+        }
+        executed = move_round(team, goals, predecessor=predecessor, tags=tags, spacing=spacing,
+                              max_step=max_step)  # fmt: skip
+        if executed is not None:
+            fired_total += int(executed.guarded.sum())
+    return fired_total
+
+
+def step_length(sensing_range: float, spacing: float) -> float:
+    """Longest sensor step between two localizations [mm]: a node spacing, at most z_max / 2.
+
+    A step's open-loop error (calibrated noise: ~5 mm along, ~5 mm across per 100 mm) then
+    stays far below the chain's margin, and a stepping sensor stays in range of the team.
+
+    >>> step_length(200.0, 100.0), step_length(200.0, 200.0)
+    (100.0, 100.0)
+    """
+    return min(spacing, 0.5 * sensing_range)
+
+
+def place_tether(
+    team: Team,
+    plan: Plan,
+    t: int,
+    *,
+    configuration: int,
+    stage: str,
+    p_GR_goal: FloatArray | None = None,
+) -> PlacementRecord:
+    """Move the sensors to tether ``t`` of ``plan`` (and the robots to ``p_GR_goal``).
+
+    With ``p_GR_goal`` None this is the tether-motion stage (IV.B.1: the swarm stays still);
+    otherwise the initial swarm-motion stage (IV.B.2: the robots move to ``C_i`` in the same
+    ``execute`` calls, so sensors and swarm share one time parameterisation). Sensors follow
+    their planned legs (eq. 5); unallocated ones ride to the swarm centroid.
+
+    With ``params.sensor_feedback``: in the tether-motion stage the sensors move as a convoy
+    in steps of :func:`step_length`, re-localized against the still swarm between steps
+    (:func:`_convoy`); in the initial stage they ride with the swarm and are dropped, the tether
+    formed from the connectivity point outward (node 1 of a landmark tether first, open loop:
+    a landmark cannot be a guard); moves that extend the chain are guarded against the
+    predecessor (:func:`move_round`); :func:`correct_sensors` follows. Without it every
+    sensor moves open loop in one go. Ends with a ``"tether"`` :class:`Checkpoint`.
+    """
+    roster = team.roster
+    tether = plan.tethers[t]
+    chain = tether_chain(tether, roster)
+    cp = tether.connectivity_point
+    feedback = team.params.sensor_feedback
+    spacing = plan.params.spacing
+    legs = _legs(plan, t, roster.n_sensors)
+    predecessor = chain_predecessors(chain, cp) if feedback else {}
+    tags = Tags(stage, configuration, cp, chain)
+    team.served.update(tether.sensors)
+    fired = 0
+    if feedback and p_GR_goal is None:
+        max_step = step_length(team.sensing.sensing_range, spacing)
+        fired += _convoy(team, legs, predecessor=predecessor, tags=tags, spacing=spacing,
+                         max_step=max_step)  # fmt: skip
+    else:
+        if feedback and cp != HOME_BASE_ID and chain and tether.sensors[0] in legs:
+            first = {tether.sensors[0]: legs[tether.sensors[0]]}
+            legs = {s: g for s, g in legs.items() if s != tether.sensors[0]}
+            fired += _ride_and_drop(team, first, predecessor=predecessor, robot_goals=None,
+                                    tags=tags, spacing=spacing)  # fmt: skip
+        fired += _ride_and_drop(team, legs, predecessor=predecessor, robot_goals=p_GR_goal,
+                                tags=tags, spacing=spacing)  # fmt: skip
+    record = PlacementRecord(configuration, tether.kind, cp, chain, guarded=fired)
+    if feedback:
+        correct_sensors(team, tether, record, stage=stage, spacing=spacing,
+                        switching=tether.kind == "intermediate")  # fmt: skip
+    team.checkpoint(
+        Checkpoint(
+            configuration, "tether", record.correction_rounds,
+            team.belief.X_GM[roster.robots].copy(), None, cp, chain, tether.kind,
+        )
+    )  # fmt: skip
+    team.log.configuration(configuration).placements.append(record)
+    return record
+
+
+# --- sensor correction (IV.C (i)) ------------------------------------------------------------
+def _predecessor_seen(
+    measurements: Measurements, chain: Sequence[int], cp: str, world: World
+) -> NDArray[np.bool_]:
+    """Whether each chain member has a reading with its predecessor (or the landmark)."""
+    pairs = set(zip(measurements.observer.tolist(), measurements.target.tolist(), strict=True))
+    seen = np.zeros(len(chain), dtype=bool)
+    for j, m in enumerate(chain):
+        if j == 0 and cp != HOME_BASE_ID:
+            k = world.landmark_index(cp)
+            seen[j] = bool(np.any((measurements.lm_observer == m) & (measurements.lm_index == k)))
+        else:
+            p = chain[j - 1] if j > 0 else HOME
+            seen[j] = (m, p) in pairs or (p, m) in pairs
+    return seen
+
+
+def connectivity_seen(measurements: Measurements, cp: str, world: World) -> bool:
+    """Whether any member measures the connectivity point (the home base counts both ways)."""
+    if cp == HOME_BASE_ID:
+        return bool(np.any(measurements.observer == HOME) or np.any(measurements.target == HOME))
+    return bool(np.any(measurements.lm_index == world.landmark_index(cp)))
+
+
+def correct_sensors(
+    team: Team,
+    tether: Tether,
+    record: PlacementRecord,
+    *,
+    stage: str,
+    spacing: float,
+    switching: bool,
+) -> None:
+    """Sensor correction against the stationary team (IV.C (i)), updating ``record``.
+
+    Localize the merged team (the still swarm is the temporary base); sensors of the chain
+    that are estimated off their node by more than :func:`node_tolerance`, or that read no
+    predecessor, move back toward their node (at most :func:`step_length` per round, guarded
+    where that extends the chain); repeat at most ``params.max_sensor_corrections`` times.
+    A ``"failed_switch"`` event is recorded when, after a tether-motion stage, no member
+    measures the new connectivity point (with whether the corrections recovered it);
+    elsewhere such a loss is ``"connectivity_lost"``.
+    """
+    roster = team.roster
+    chain = tether_chain(tether, roster)
+    cp = tether.connectivity_point
+    i = tether.configuration
+    tol = node_tolerance(team.sensing.sensing_range, spacing)
+    max_step = step_length(team.sensing.sensing_range, spacing)
+    node_of = {m: tether.p_GN[j] for j, m in enumerate(chain)}
+    predecessor = chain_predecessors(chain, cp)
+    tags = Tags(stage, i, cp, chain)
+    first_seen: bool | None = None
+    off: list[int] = []
+    rounds = 0
+    while True:
+        _, measurements = team.localize()
+        assert team.world is not None  # localize() succeeded
+        seen_cp = connectivity_seen(measurements, cp, team.world)
+        if first_seen is None:
+            first_seen = seen_cp
+        pred_ok = _predecessor_seen(measurements, chain, cp, team.world)
+        p = team.belief.p_GM
+        off = [
+            m for j, m in enumerate(chain)
+            if m not in team.lost
+            and (not pred_ok[j] or float(np.hypot(*(p[m] - node_of[m]))) > tol)
+        ]  # fmt: skip
+        if not off or rounds >= team.params.max_sensor_corrections:
+            break
+        move_round(team, {m: node_of[m] for m in off}, predecessor=predecessor, tags=tags,
+                   spacing=spacing, max_step=max_step)  # fmt: skip
+        rounds += 1
+        record.corrected += len(off)
+    record.correction_rounds = rounds
+    record.off_after = tuple(off)
+    record.connectivity_seen = seen_cp
+    if not first_seen:
+        kind = "failed_switch" if switching else "connectivity_lost"
+        team.record(
+            Event(
+                kind, i, stage, chain[:1],
+                f"no member measures {cp} after placement; sensor correction "
+                + ("recovered it" if seen_cp else "did not recover it")
+                + f" in {rounds} round(s)",
+                recovered=seen_cp,
+            )
+        )  # fmt: skip
+
+
+# --- Algorithm 1 -------------------------------------------------------------------------------
+def closed_loop(
+    team: Team,
+    configuration: int,
+    p_GR_des: FloatArray,
+    *,
+    connectivity_point: str | None,
+    chain: tuple[int, ...],
+) -> ConfigurationLog:
+    """Closed-loop swarm-motion at ``C_i``: Algorithm 1 of the paper, exactly.
+
+    1. localize the swarm; 2. ``ê_m`` (eq. 18); 3. ``n_cor = 1``; 4. while
+    ``ê_m > e_mmax`` and ``n_cor <= n_cormax``: 5. corrective turn-then-straight commands for
+    the robots only, from their estimated poses to the desired positions (the tether is
+    frozen), executed; 6.-7. localize, ``ê_m``; 8. ``n_cor += 1``.
+    A :class:`Checkpoint` follows the first localization (step 0, stage ``"initial"``) and
+    every correction (step ``k``).
+    """
+    params = team.params
+    robots = team.roster.robots
+    rec = team.log.configuration(configuration)
+    rec.connectivity_point, rec.chain = connectivity_point, chain
+    tags = Tags("correction", configuration, connectivity_point, chain)
+
+    def localize_and_score(stage: str, step: int) -> float:
+        team.localize()
+        X_GR = team.belief.X_GM[robots]
+        e_hat = estimated_motion_error(X_GR[:, :2], p_GR_des)
+        rec.e_m_hat.append(e_hat)
+        team.checkpoint(
+            Checkpoint(configuration, stage, step, X_GR.copy(), e_hat,  # type: ignore[arg-type]
+                       connectivity_point, chain)
+        )  # fmt: skip
+        return e_hat
+
+    e_hat = localize_and_score("initial", 0)
+    n_cor = 1
+    while e_hat > params.max_error and n_cor <= params.max_corrections:
+        goals = {int(m): p_GR_des[k] for k, m in enumerate(robots)}
+        move_round(team, goals, predecessor={}, tags=tags)
+        e_hat = localize_and_score("correction", n_cor)
+        n_cor += 1
+    rec.corrections = n_cor - 1
+    rec.X_GR_est = team.belief.X_GM[robots].copy()
+    return rec

@@ -1,0 +1,464 @@
+"""One run of a strategy on a set-up, scored against the simulator's truth.
+
+:func:`run_scenario` builds the simulator from a :class:`~tetherswarm.experiments.scenario.Setup`,
+plans the tethers on the known world (unless given a plan), runs the strategy through the
+robot interface, and reads the truth only inside the controller's checkpoint callback to
+score it: per configuration the true motion error after the initial motion and after the
+corrections (eq. 17), the controller's own estimate of it (eq. 18), the localization error
+(eq. 6), the corrections used and the connectivity fraction; per run ``p_m`` (eqs. 19-20).
+:meth:`RunResult.to_dict` is the ``result.json`` format.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
+from tetherswarm.control.controller import initial_poses, run_tether_strategy
+from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
+from tetherswarm.control.log import Checkpoint, Event, RunLog
+from tetherswarm.estimation.metrics import (
+    localization_error,
+    mean_travel,
+    motion_error,
+    motion_performance,
+)
+from tetherswarm.planning.tether_plan import plan_tethers
+from tetherswarm.planning.types import Plan
+from tetherswarm.simulation import ConnectivitySample, SimulatedSwarm
+from tetherswarm.world import World
+
+if TYPE_CHECKING:
+    from tetherswarm.experiments.scenario import Setup
+
+FloatArray = NDArray[np.float64]
+
+STRATEGIES = ("tether", "open-loop", "static")
+BACKENDS = ("sim", "irsim")
+
+
+@dataclass(frozen=True, eq=False)
+class ConfigurationResult:
+    """The score of one configuration ``C_i``.
+
+    Parameters
+    ----------
+    index : int
+    connectivity_point : str or None
+        Where the final tether connects (None without a tether).
+    e_m_initial : float
+        True motion error after the initial motion, eq. (17) [mm].
+    e_m_final : float
+        True motion error at the end (after the corrections) [mm].
+    e_m_hat_final : float or None
+        The controller's estimate of it, eq. (18) [mm] (None: never localized).
+    e_l : float
+        Localization error of the final belief, eq. (6) [mm].
+    corrections : int
+        Corrective steps used by Algorithm 1.
+    connectivity_fraction : float or None
+        Fraction of the motion samples of the swarm's motion to and at ``C_i`` (initial
+        motion and corrections) at which the chain condition held (None: no tether).
+    switch_connectivity_fraction : float or None
+        The same over the tether-motion stage (the swarm still, sensors moving to the
+        intermediate tether; the condition is that of the new tether); None without a switch.
+    tether_connected : bool or None
+        The final tether's chain held at the end of its placement.
+    e_m_steps : tuple of float
+        True motion error after step 0 (initial motion) and each correction (Fig. 8).
+    mean_travel : float
+        Eq. (20): mean true travel of the robots from ``C_{i-1}`` [mm].
+    chain : tuple of int
+        Member indices of the final tether, node order.
+    intermediate_connectivity_point : str or None
+        Connectivity point of the intermediate tether, if there was a switch.
+    intermediate_chain : tuple of int
+    intermediate_connected : bool or None
+    sensor_corrections : int
+        Corrective sensor moves commanded while placing the tethers of ``C_i``.
+    guarded_drops : int
+        Guarded sensor moves whose guard fired.
+    p_GR_des, p_GR_true, p_GR_est : (n_R, 2) ndarray
+        Desired, final true and final believed robot positions [mm].
+    p_GS_true : (n_S, 2) ndarray
+        True sensor positions at the end [mm].
+    """
+
+    index: int
+    connectivity_point: str | None
+    e_m_initial: float
+    e_m_final: float
+    e_m_hat_final: float | None
+    e_l: float
+    corrections: int
+    connectivity_fraction: float | None
+    switch_connectivity_fraction: float | None
+    tether_connected: bool | None
+    e_m_steps: tuple[float, ...]
+    mean_travel: float
+    chain: tuple[int, ...]
+    intermediate_connectivity_point: str | None
+    intermediate_chain: tuple[int, ...]
+    intermediate_connected: bool | None
+    sensor_corrections: int
+    guarded_drops: int
+    p_GR_des: FloatArray
+    p_GR_true: FloatArray
+    p_GR_est: FloatArray
+    p_GS_true: FloatArray
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form."""
+        return {
+            "index": self.index,
+            "connectivity_point": self.connectivity_point,
+            "e_m_initial": self.e_m_initial,
+            "e_m_final": self.e_m_final,
+            "e_m_hat_final": self.e_m_hat_final,
+            "e_l": self.e_l,
+            "corrections": self.corrections,
+            "connectivity_fraction": self.connectivity_fraction,
+            "switch_connectivity_fraction": self.switch_connectivity_fraction,
+            "tether_connected": self.tether_connected,
+            "e_m_steps": list(self.e_m_steps),
+            "mean_travel": self.mean_travel,
+            "chain": list(self.chain),
+            "intermediate_connectivity_point": self.intermediate_connectivity_point,
+            "intermediate_chain": list(self.intermediate_chain),
+            "intermediate_connected": self.intermediate_connected,
+            "sensor_corrections": self.sensor_corrections,
+            "guarded_drops": self.guarded_drops,
+            "p_GR_des": self.p_GR_des.tolist(),
+            "p_GR_true": self.p_GR_true.tolist(),
+            "p_GR_est": self.p_GR_est.tolist(),
+            "p_GS_true": self.p_GS_true.tolist(),
+        }
+
+
+@dataclass(frozen=True, eq=False)
+class RunResult:
+    """A scored run.
+
+    Parameters
+    ----------
+    scenario : str
+    strategy : {"tether", "open-loop", "static"}
+    seed : int or None
+        Seed the simulator's stream came from (None: the caller gave a generator).
+    estimator : str or None
+        Localization method (None for open loop).
+    backend : str
+    p_m : float
+        Swarm-motion performance, eq. (19).
+    configurations : tuple of ConfigurationResult
+    sensors_used : int
+    events : tuple of Event
+    faults : tuple of (int, str)
+        Faults injected by the experiment layer: (configuration, member name).
+    timings : dict of str to float
+        Wall-clock seconds: ``planning``, ``simulation``, ``sensing``, ``localization``,
+        ``total``.
+    plan : Plan or None
+    log : RunLog
+        The controller's own record.
+    world : World
+        The true world (for pictures).
+    roster : Roster
+    frames : list
+        ``sim.log.frames`` when frames were recorded (not serialized).
+    """
+
+    scenario: str
+    strategy: str
+    seed: int | None
+    estimator: str | None
+    backend: str
+    p_m: float
+    configurations: tuple[ConfigurationResult, ...]
+    sensors_used: int
+    events: tuple[Event, ...]
+    faults: tuple[tuple[int, str], ...]
+    timings: Mapping[str, float]
+    plan: Plan | None
+    log: RunLog
+    world: World
+    roster: Roster
+    frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the ``result.json`` content (all but ``timings`` is reproducible)."""
+        from tetherswarm.planning.serialize import plan_to_dict
+
+        return {
+            "scenario": self.scenario,
+            "strategy": self.strategy,
+            "seed": self.seed,
+            "estimator": self.estimator,
+            "backend": self.backend,
+            "p_m": self.p_m,
+            "sensors_used": self.sensors_used,
+            "n_robots": self.roster.n_robots,
+            "n_sensors": self.roster.n_sensors,
+            "configurations": [c.to_dict() for c in self.configurations],
+            "events": [e.to_dict() for e in self.events],
+            "faults": [{"configuration": i, "member": m} for i, m in self.faults],
+            "timings": dict(self.timings),
+            "plan": plan_to_dict(self.plan) if self.plan is not None else None,
+        }
+
+
+class _FaultInjector:
+    """A SwarmIO in front of the simulator that makes members fail (experiment layer).
+
+    Scheduled events fail their member when the first command of their configuration
+    arrives; with a failure rate, each live sensor fails then with that probability.
+    """
+
+    def __init__(
+        self,
+        sim: SimulatedSwarm,
+        scheduled: Mapping[int, list[int]],
+        rate: float,
+        rng: np.random.Generator,
+    ) -> None:
+        self._sim = sim
+        self._scheduled = scheduled
+        self._rate = rate
+        self._rng = rng
+        self._seen: set[int] = set()
+        self.injected: list[tuple[int, str]] = []
+
+    @property
+    def roster(self) -> Roster:
+        return self._sim.roster
+
+    def execute(self, commands: Commands) -> Executed:
+        i = commands.configuration
+        if i >= 1 and i not in self._seen:
+            self._seen.add(i)
+            roster = self._sim.roster
+            fail = list(self._scheduled.get(i, []))
+            if self._rate > 0.0:
+                alive = self._sim.truth_alive()
+                draw = self._rng.random(roster.n_sensors) < self._rate
+                fail += [
+                    int(m) for m, d in zip(roster.sensors, draw, strict=True) if d and alive[m]
+                ]
+            for m in sorted(set(fail)):
+                self._sim.fail_member(m)
+                self.injected.append((i, roster.name(m)))
+        return self._sim.execute(commands)
+
+    def sense(self) -> Measurements:
+        return self._sim.sense()
+
+
+@dataclass
+class _Score:
+    """Truth read at the checkpoints of one configuration."""
+
+    e_m_steps: list[float] = field(default_factory=list)
+    e_m_hat: float | None = None
+    e_l: float = float("nan")
+    p_GR_est: FloatArray | None = None
+    X_final: FloatArray | None = None
+    tether_connected: bool | None = None
+    intermediate_connected: bool | None = None
+
+
+def _fraction(
+    samples: Sequence[ConnectivitySample], i: int, stages: tuple[str, ...]
+) -> float | None:
+    """Fraction of the samples of configuration ``i`` in ``stages`` whose chain held."""
+    flags = [s.connected for s in samples if s.configuration == i and s.stage in stages]
+    return float(np.mean(flags)) if flags else None
+
+
+def run_scenario(
+    setup: Setup,
+    *,
+    strategy: str = "tether",
+    estimator: str | None = None,
+    seed: int | None = None,
+    rng: np.random.Generator | None = None,
+    backend: str = "sim",
+    record_frames: bool = False,
+    plan: Plan | None = None,
+) -> RunResult:
+    """Run one strategy on ``setup`` and score it against the truth.
+
+    Parameters
+    ----------
+    setup : Setup
+    strategy : {"tether", "open-loop", "static"}
+    estimator : {"paper", "joint"}, optional
+        Overrides the set-up's localization method.
+    seed : int, optional
+        Seed of the simulator's noise when ``rng`` is not given (default: the scenario seed).
+    rng : numpy.random.Generator, optional
+        The trial's stream (Monte Carlo runners pass spawned children).
+    backend : {"sim", "irsim"}
+        Our simulator or IR-SIM (``tetherswarm.adapters.irsim``, imported lazily).
+    record_frames : bool
+        Keep the true poses at every motion sample (animations).
+    plan : Plan, optional
+        A plan to execute instead of planning (tether strategy).
+
+    Raises
+    ------
+    InfeasibleError
+        The tether planner found no feasible plan.
+    ValueError
+        Unknown strategy, estimator or backend.
+    """
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy: must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
+    if estimator is not None and estimator not in ("paper", "joint"):
+        raise ValueError(f"estimator: must be 'paper' or 'joint', got {estimator!r}")
+    t_start = time.perf_counter()
+    controller = setup.controller
+    if estimator is not None:
+        method: Literal["paper", "joint"] = "joint" if estimator == "joint" else "paper"
+        controller = replace(controller, localizer=replace(controller.localizer, method=method))
+    if rng is None:
+        seed = setup.seed if seed is None else seed
+        rng = np.random.default_rng(seed)
+    sim_rng, fault_rng = rng.spawn(2)
+    configurations = setup.configurations
+
+    t0 = time.perf_counter()
+    if strategy == "tether" and plan is None:
+        plan = plan_tethers(setup.world.known(), configurations, setup.planner)
+    t_plan = time.perf_counter() - t0
+
+    roster = setup.roster
+    if strategy == "static":
+        n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
+        roster = Roster(setup.roster.n_robots, n_drops)
+    X0 = initial_poses(configurations[0], roster)
+    sim: Any
+    if backend == "irsim":
+        from tetherswarm.adapters.irsim import IrSimSwarm
+
+        sim = IrSimSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
+                         rng=sim_rng, record_frames=record_frames)  # fmt: skip
+    else:
+        sim = SimulatedSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
+                             rng=sim_rng, record_frames=record_frames)  # fmt: skip
+    io: SwarmIO = sim
+    injector: _FaultInjector | None = None
+    scheduled: dict[int, list[int]] = {}
+    for ev in setup.events:
+        k = int(ev.member[1:]) - 1
+        if ev.kind == "sensor_failure" and 0 <= k < roster.n_sensors:
+            scheduled.setdefault(ev.configuration, []).append(roster.sensor_member(k))
+    if scheduled or setup.faults.sensor_failure_rate > 0.0:
+        injector = _FaultInjector(sim, scheduled, setup.faults.sensor_failure_rate, fault_rng)
+        io = injector
+
+    robots = roster.robots
+    scores: dict[int, _Score] = {}
+
+    def on_checkpoint(cp: Checkpoint) -> None:
+        X = sim.truth_X_GM()
+        s = scores.setdefault(cp.configuration, _Score())
+        if cp.stage == "tether":
+            held = (
+                bool(sim.chain_holds(cp.chain, cp.connectivity_point))
+                if cp.chain and cp.connectivity_point is not None
+                else None
+            )
+            if cp.tether_kind == "intermediate":
+                s.intermediate_connected = held
+            else:
+                s.tether_connected = held
+            return
+        if cp.step == 0:
+            s.e_m_steps = []
+        s.e_m_steps.append(motion_error(X[robots, :2], configurations[cp.configuration].p_GR))
+        s.e_m_hat = cp.e_m_hat
+        s.e_l = localization_error(X[robots, :2], cp.X_GR_est[:, :2])
+        s.p_GR_est = np.asarray(cp.X_GR_est[:, :2], dtype=float).copy()
+        s.X_final = X
+
+    t0 = time.perf_counter()
+    if strategy == "tether":
+        assert plan is not None
+        log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
+                                  params=controller, on_checkpoint=on_checkpoint)  # fmt: skip
+    elif strategy == "open-loop":
+        log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
+    else:
+        log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
+                         sensing=setup.sensing, planner=setup.planner, params=controller,
+                         on_checkpoint=on_checkpoint)  # fmt: skip
+    t_run = time.perf_counter() - t0
+
+    results = []
+    X_prev = X0
+    e_final, travel = [], []
+    for i in range(1, len(configurations)):
+        s = scores[i]
+        assert s.X_final is not None and s.p_GR_est is not None
+        rec = log.configuration(i)
+        m_i = mean_travel(X_prev[robots, :2], s.X_final[robots, :2])
+        e_final.append(s.e_m_steps[-1])
+        travel.append(m_i)
+        inter = [p for p in rec.placements if p.tether_kind == "intermediate"]
+        frac = _fraction(sim.log.connectivity, i, ("initial", "correction"))
+        switch_frac = _fraction(sim.log.connectivity, i, ("tether",))
+        results.append(
+            ConfigurationResult(
+                index=i,
+                connectivity_point=rec.connectivity_point,
+                e_m_initial=s.e_m_steps[0],
+                e_m_final=s.e_m_steps[-1],
+                e_m_hat_final=s.e_m_hat,
+                e_l=s.e_l,
+                corrections=rec.corrections,
+                connectivity_fraction=frac,
+                switch_connectivity_fraction=switch_frac,
+                tether_connected=s.tether_connected,
+                e_m_steps=tuple(s.e_m_steps),
+                mean_travel=m_i,
+                chain=rec.chain,
+                intermediate_connectivity_point=inter[-1].connectivity_point if inter else None,
+                intermediate_chain=inter[-1].chain if inter else (),
+                intermediate_connected=s.intermediate_connected,
+                sensor_corrections=sum(p.corrected for p in rec.placements),
+                guarded_drops=sum(p.guarded for p in rec.placements),
+                p_GR_des=configurations[i].p_GR,
+                p_GR_true=s.X_final[robots, :2].copy(),
+                p_GR_est=s.p_GR_est,
+                p_GS_true=s.X_final[roster.sensors, :2].copy(),
+            )
+        )
+        X_prev = s.X_final
+    timings = {"planning": t_plan, **log.timings, "run": t_run,
+               "total": time.perf_counter() - t_start}  # fmt: skip
+    return RunResult(
+        scenario=setup.name,
+        strategy=strategy,
+        seed=seed,
+        estimator=None if strategy == "open-loop" else controller.localizer.method,
+        backend=backend,
+        p_m=motion_performance(e_final, travel),
+        configurations=tuple(results),
+        sensors_used=log.sensors_used,
+        events=tuple(log.events),
+        faults=tuple(injector.injected) if injector is not None else (),
+        timings=timings,
+        plan=plan,
+        log=log,
+        world=setup.world,
+        roster=roster,
+        frames=list(sim.log.frames) if record_frames else [],
+    )
