@@ -33,7 +33,8 @@ class MotionNoise:
     """Motion-noise parameters of DESIGN.md.
 
     Defaults were calibrated once so that the open-loop baseline of the Table I study matches
-    the paper's open-loop swarm-motion performance (see ``docs/REPRODUCTION.md``).
+    the paper's open-loop swarm-motion performance (p_m 0.659; ``tetherswarm experiment
+    calibrate``, the "turn-dominated" shape at scale 3.4; see ``docs/REPRODUCTION.md``).
 
     Parameters
     ----------
@@ -47,10 +48,10 @@ class MotionNoise:
         Heading drift per mm driven [rad/mm].
     """
 
-    k_turn: float = 0.05
-    sigma_turn0: float = np.deg2rad(1.0)
-    k_dist: float = 0.05
-    k_drift: float = np.deg2rad(5.0) / 100.0
+    k_turn: float = 0.17
+    sigma_turn0: float = np.deg2rad(3.4)
+    k_dist: float = 0.034
+    k_drift: float = np.deg2rad(34.0) / 1000.0
 
     def __post_init__(self) -> None:
         for name in ("k_turn", "sigma_turn0", "k_dist", "k_drift"):
