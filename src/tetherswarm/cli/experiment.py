@@ -16,8 +16,10 @@ def _print_table(summary: dict[str, Any]) -> None:
     from rich.table import Table
 
     table = Table(title=f"{summary['experiment']}: {summary.get('title', '')}")
-    for col in ("strategy", "configuration", "metric", "mean", "std", "99% CI of mean", "n"):
-        table.add_column(col, justify="left" if col in ("strategy", "metric") else "right")
+    for col in ("strategy", "conf.", "metric", "mean", "std", "99% CI of the mean", "n"):
+        table.add_column(
+            col, justify="left" if col in ("strategy", "metric") else "right", no_wrap=True
+        )
 
     def fmt(v: Any) -> str:
         return "-" if v is None else f"{v:.4g}"
@@ -34,10 +36,39 @@ def _print_table(summary: dict[str, Any]) -> None:
             str(r["n"]),
         )
     console = Console()
+    if not console.is_terminal:
+        console = Console(width=140)  # files and pipes: no wrapping of the table
     console.print(table)
-    for key in ("table1", "delta_overrides", "tip_error_slope_per_node", "connected_fraction"):
+    if "table1" in summary:
+        _print_table1(console, summary["table1"])
+    for key in ("delta_overrides", "tip_error_slope_per_node", "connected_fraction"):
         if key in summary:
             console.print(f"{key}: {json.dumps(summary[key])}")
+
+
+def _print_table1(console: Any, rows: dict[str, Any]) -> None:
+    from rich.table import Table
+
+    table = Table(title="Table I: swarm-motion performance p_m (19), ours beside the paper's")
+    for col in ("strategy", "mean", "std", "99% CI of the mean", "n", "paper mean",
+                "paper std", "paper 99% CI", "tether connected", "failed runs"):
+        table.add_column(col, justify="left" if col == "strategy" else "right", no_wrap=True)
+
+    def ci(v: Any) -> str:
+        return "-" if v is None else f"\\[{v[0]:.3f}, {v[1]:.3f}]"
+
+    def num(v: Any) -> str:
+        return "-" if v is None else f"{v:.3f}"
+
+    for name, r in rows.items():
+        p = r["paper"]
+        connected = r.get("tether_connected_fraction")
+        table.add_row(
+            name, num(r["mean"]), num(r["std"]), ci(r["ci99"]), str(r["n"]), num(p["mean"]),
+            num(p["std"]), ci(p["ci99"]), "-" if connected is None else f"{connected:.1%}",
+            str(r.get("failed_runs", 0)),
+        )
+    console.print(table)
 
 
 @app.command()

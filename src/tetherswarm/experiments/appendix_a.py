@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from tetherswarm.control.interfaces import Commands, Roster
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.types import LocalizerParams
+from tetherswarm.experiments.monte_carlo import fresh_generator
 from tetherswarm.experiments.store import Row
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -219,7 +220,7 @@ def trial_a1_length(
         gamma=gamma,
         headings=headings,
         variance_scale=None,
-        rng=np.random.default_rng(noise),
+        rng=fresh_generator(noise),
         motion=_motion(settings),
         estimators=estimators,
     )
@@ -245,7 +246,7 @@ def trial_a1_landmark(
             gamma=gamma,
             headings=headings,
             variance_scale=scale,
-            rng=np.random.default_rng(noise),
+            rng=fresh_generator(noise),
             motion=_motion(settings),
             estimators=estimators,
         )
@@ -273,7 +274,7 @@ def trial_a1_nodes(
             gamma=gamma,
             headings=headings,
             variance_scale=None,
-            rng=np.random.default_rng(noise),
+            rng=fresh_generator(noise),
             motion=_motion(settings),
             estimators=estimators,
         )

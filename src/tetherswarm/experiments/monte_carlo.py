@@ -303,6 +303,17 @@ def run_trial(
     return list(s.trial(int(index), ss, settings))
 
 
+def fresh_generator(ss: np.random.SeedSequence) -> np.random.Generator:
+    """Return a generator on a *copy* of ``ss``: the same stream at every call.
+
+    ``Generator.spawn`` advances the spawn counter of the generator's seed sequence, so two
+    generators built on one ``SeedSequence`` object would give different children; common
+    random numbers across the strategies of a trial need a fresh copy each time.
+    """
+    copy = np.random.SeedSequence(ss.entropy, spawn_key=ss.spawn_key, pool_size=ss.pool_size)
+    return np.random.default_rng(copy)
+
+
 def spawn_keys(seed: int, runs: int) -> list[tuple[int, ...]]:
     """Spawn keys of the ``runs`` trial streams of ``SeedSequence(seed)``."""
     return [tuple(c.spawn_key) for c in np.random.SeedSequence(seed).spawn(runs)]

@@ -23,15 +23,15 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments import appendix_a
-from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions
-from tetherswarm.experiments.store import StoredRow, canonical_json
+from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
+from tetherswarm.experiments.store import Row, StoredRow, canonical_json
 from tetherswarm.models.motion import MotionNoise
 
 #: Registered studies, name -> study. Other modules may add to it (see the module docstring).
@@ -60,6 +60,274 @@ def _estimators(options: StudyOptions, default: Sequence[str] = ESTIMATORS) -> l
 
 def _noise_dict(noise: MotionNoise) -> dict[str, float]:
     return {f.name: float(getattr(noise, f.name)) for f in dataclasses.fields(noise)}
+
+
+def content_hash(value: Any) -> str:
+    """Return the SHA-256 (first 16 hex digits) of the canonical JSON of ``value``."""
+    return hashlib.sha256(canonical_json(value).encode()).hexdigest()[:16]
+
+
+# --- scenario studies (Figs. 8, 11, 16, Table I) ---------------------------------------------
+#: Overrides a study applies before the user's: Fig. 8 corrects until n_cormax = 5 (paper V.A
+#: names no e_mmax for it), so its curve has a point at every step.
+STUDY_OVERRIDES: dict[str, tuple[str, ...]] = {"fig8": ("controller.max_error=0",)}
+
+
+def _prepare_scenario(name: str, default_estimators: Sequence[str] | None) -> Any:
+    """``prepare`` of a study on a scenario: the built-in ``name`` or the user's file.
+
+    ``default_estimators`` None: the scenario's own estimator.
+    """
+
+    def prepare(options: StudyOptions) -> Prepared:
+        from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+
+        path = options.scenario if options.scenario is not None else builtin_scenario_path(name)
+        scenario = load_scenario(path, (*STUDY_OVERRIDES.get(name, ()), *options.overrides))
+        if options.estimator is None and default_estimators is None:
+            estimators = [scenario.controller.estimator]
+        else:
+            estimators = _estimators(options, default_estimators or ESTIMATORS)
+        runs = scenario.runs if options.runs is None else int(options.runs)
+        seed = scenario.seed if options.seed is None else int(options.seed)
+        content = scenario.model_dump(mode="json")
+        content.pop("runs", None)  # the run count is not part of a store's identity
+        noise = scenario.noise.motion.build()
+        settings = {
+            "estimators": estimators,
+            "motion_noise": _noise_dict(noise),
+            "n_robots": scenario.swarm.n_robots,
+        }
+        identity = {
+            "scenario": scenario.name,
+            "scenario_hash": content_hash(content),
+            "settings": settings,
+        }
+        return Prepared(runs, seed, identity, {**settings, "scenario": scenario})
+
+    return prepare
+
+
+def _setup_and_noise(
+    ss: np.random.SeedSequence, settings: Mapping[str, Any], random_path: bool
+) -> tuple[Any, np.random.SeedSequence]:
+    """Build a trial's set-up (its own random path or the scenario's) and its noise seed.
+
+    A trial's stream splits into a path stream and a noise stream; every strategy of the
+    trial runs on the same path with a generator made afresh from the same noise seed
+    (common random numbers: the strategies see the same draws where they do the same thing).
+    """
+    path_ss, noise_ss = ss.spawn(2)
+    scenario = settings["scenario"]
+    setup = scenario.setup(rng=np.random.default_rng(path_ss)) if random_path else scenario.setup()
+    noise = settings.get("motion_noise_override")
+    if noise is not None:
+        from tetherswarm.models.motion import MotionModel
+
+        setup = dataclasses.replace(setup, motion=MotionModel(MotionNoise(**noise)))
+    return setup, noise_ss
+
+
+def _run(setup: Any, strategy: str, noise_ss: np.random.SeedSequence, **kw: Any) -> Any:
+    """``run_scenario``, or the error that stopped it (infeasible plan, aborted run)."""
+    from tetherswarm.errors import InfeasibleError, RunAborted
+    from tetherswarm.experiments.single_run import run_scenario
+
+    try:
+        return run_scenario(setup, strategy=strategy, rng=fresh_generator(noise_ss), **kw)
+    except (InfeasibleError, RunAborted) as exc:
+        return exc
+
+
+def _flag(value: bool | None) -> float | None:
+    return None if value is None else float(value)
+
+
+def _config_rows(label: str, result: Any, *, tether: bool) -> list[Row]:
+    """Per-configuration and per-run rows of one scored run (or its failure)."""
+    if isinstance(result, Exception):
+        return [Row(label, None, {"failed": 1.0, "p_m": None})]
+    rows = []
+    for c in result.configurations:
+        metrics: dict[str, float | None] = {"e_m": c.e_m_final}
+        if tether:
+            metrics.update(
+                e_m_initial=c.e_m_initial,
+                e_m_hat=c.e_m_hat_final,
+                e_l=c.e_l,
+                corrections=float(c.corrections),
+                sensors_used=float(len(c.chain)),
+                tether_connected=_flag(c.tether_connected),
+                connectivity_fraction=c.connectivity_fraction,
+            )
+        rows.append(Row(label, c.index, metrics))
+    connected = [
+        c.tether_connected for c in result.configurations if c.tether_connected is not None
+    ]
+    run: dict[str, float | None] = {"failed": 0.0, "p_m": result.p_m}
+    # Eq. (19) with one robot's errors in the numerator: the spread of these over all runs
+    # and robots is what a per-robot reading of the paper's "sample std" would report.
+    e_k = np.sum([np.hypot(*(c.p_GR_true - c.p_GR_des).T) for c in result.configurations], axis=0)
+    pm_k = e_k / sum(c.mean_travel for c in result.configurations)
+    run["p_m_robot_mean"] = float(np.mean(pm_k))
+    run["p_m_robot_sq_mean"] = float(np.mean(pm_k**2))
+    if tether:
+        run["sensors_used"] = float(result.sensors_used)
+        run["tether_connected"] = float(np.mean(connected)) if connected else None
+    rows.append(Row(label, None, run))
+    return rows
+
+
+def _label(base: str, estimator: str, estimators: Sequence[str]) -> str:
+    return base if len(estimators) == 1 else f"{base}:{estimator}"
+
+
+def trial_fig8(index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]) -> list[Row]:
+    """Fig. 8: true error after the initial motion (step 0) and after each correction."""
+    setup, noise = _setup_and_noise(ss, settings, random_path=False)
+    n_steps = 1 + setup.controller.max_corrections
+    rows: list[Row] = []
+    for est in settings["estimators"]:
+        label = _label("tether", est, settings["estimators"])
+        result = _run(setup, "tether", noise, estimator=est)
+        if isinstance(result, Exception):
+            rows.append(Row(label, None, {"failed": 1.0}))
+            continue
+        c = result.configurations[0]
+        steps = list(c.e_m_steps)
+        # Correction stopped early (e_m_hat <= e_mmax): the swarm stays, so its error does too.
+        steps += [steps[-1]] * (n_steps - len(steps))
+        metrics: dict[str, float | None] = {f"e_m_step{k}": v for k, v in enumerate(steps)}
+        metrics.update(
+            e_m_hat=c.e_m_hat_final,
+            e_l=c.e_l,
+            corrections=float(c.corrections),
+            tether_connected=_flag(c.tether_connected),
+        )
+        rows.append(Row(label, c.index, metrics))
+    return rows
+
+
+def trial_fig11(index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]) -> list[Row]:
+    """Fig. 11: open loop vs the tether strategy (initial and corrected) per configuration."""
+    setup, noise = _setup_and_noise(ss, settings, random_path=False)
+    rows = _config_rows("open_loop", _run(setup, "open-loop", noise), tether=False)
+    for est in settings["estimators"]:
+        label = _label("tether", est, settings["estimators"])
+        rows += _config_rows(label, _run(setup, "tether", noise, estimator=est), tether=True)
+    return rows
+
+
+def trial_fig16(index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]) -> list[Row]:
+    """Fig. 16: static (dropped) sensors vs mobile sensors per configuration."""
+    setup, noise = _setup_and_noise(ss, settings, random_path=False)
+    rows: list[Row] = []
+    for est in settings["estimators"]:
+        for strategy, base in (("static", "static"), ("tether", "tether")):
+            label = _label(base, est, settings["estimators"])
+            rows += _config_rows(label, _run(setup, strategy, noise, estimator=est), tether=True)
+    return rows
+
+
+def trial_table1(index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]) -> list[Row]:
+    """Table I: ``p_m`` of open loop and of the tether strategy on one random PTP path."""
+    setup, noise = _setup_and_noise(ss, settings, random_path=True)
+    rows = _config_rows("open_loop", _run(setup, "open-loop", noise), tether=False)
+    for est in settings["estimators"]:
+        label = f"tether:{est}"
+        rows += _config_rows(label, _run(setup, "tether", noise, estimator=est), tether=True)
+    return rows
+
+
+#: Table I of the paper: strategy -> sample mean, sample std, 99 % CI of the mean of p_m.
+PAPER_TABLE1 = {
+    "closed_loop": {"mean": 0.074, "std": 0.037, "ci99": [0.070, 0.078]},
+    "open_loop": {"mean": 0.659, "std": 0.436, "ci99": [0.608, 0.709]},
+}
+
+
+def _extras_table1(
+    summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
+) -> dict[str, Any]:
+    table = {}
+    for r in summary_rows:
+        if r["configuration"] is None and r["metric"] == "p_m":
+            table[r["strategy"]] = {
+                "mean": r["mean"],
+                "std": r["std"],
+                "ci99": r["ci99"],
+                "n": r["n"],
+                "paper": PAPER_TABLE1["open_loop" if r["strategy"] == "open_loop" else
+                                     "closed_loop"],
+            }
+    for r in summary_rows:
+        if r["configuration"] is None and r["strategy"] in table:
+            if r["metric"] == "tether_connected":
+                table[r["strategy"]]["tether_connected_fraction"] = r["mean"]
+            if r["metric"] == "failed":
+                table[r["strategy"]]["failed_runs"] = round((r["mean"] or 0.0) * r["n"])
+    for name, entry in table.items():
+        m1 = [x.metrics.get("p_m_robot_mean") for x in stored
+              if x.strategy == name and x.configuration is None]
+        m2 = [x.metrics.get("p_m_robot_sq_mean") for x in stored
+              if x.strategy == name and x.configuration is None]
+        pairs = [(a, b) for a, b in zip(m1, m2, strict=True) if a is not None and b is not None]
+        if pairs:
+            # Pooled over every (run, robot): the std of single-robot p_m values.
+            n = len(pairs) * int(prepared.settings.get("n_robots", 10))
+            mean = float(np.mean([a for a, _ in pairs]))
+            var = float(np.mean([b for _, b in pairs])) - mean**2
+            entry["per_robot"] = {"mean": mean, "std": float(np.sqrt(max(var, 0.0) * n / (n - 1)))}
+    return {"table1": table}
+
+
+def _extras_per_configuration(
+    summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
+) -> dict[str, Any]:
+    connected = {
+        r["strategy"]: r["mean"]
+        for r in summary_rows
+        if r["configuration"] is None and r["metric"] == "tether_connected"
+    }
+    return {"connected_fraction": connected} if connected else {}
+
+
+register(
+    Study(
+        name="fig8",
+        title="Fig. 8: motion error versus corrective step at one configuration",
+        trial=trial_fig8,
+        prepare=_prepare_scenario("fig8", None),
+        extras=_extras_per_configuration,
+    )
+)
+register(
+    Study(
+        name="fig11",
+        title="Fig. 11: motion error along the PTP path (open loop, initial, corrected)",
+        trial=trial_fig11,
+        prepare=_prepare_scenario("fig11", None),
+        extras=_extras_per_configuration,
+    )
+)
+register(
+    Study(
+        name="fig16",
+        title="Fig. 16: motion error along the PTP path, static versus mobile sensors",
+        trial=trial_fig16,
+        prepare=_prepare_scenario("fig16", None),
+        extras=_extras_per_configuration,
+    )
+)
+register(
+    Study(
+        name="table1",
+        title="Table I: swarm-motion performance p_m, closed loop vs open loop",
+        trial=trial_table1,
+        prepare=_prepare_scenario("table1", ESTIMATORS),
+        extras=_extras_table1,
+    )
+)
 
 
 # --- Appendix A ------------------------------------------------------------------------------
@@ -163,7 +431,7 @@ def _extras_a1_landmark(
         "delta_by_variance_scale": {
             "home_base": primary.get("L0"),
             **{
-                str(scale): primary.get(label)
+                f"{scale:g}": primary.get(label)
                 for label, scale in appendix_a.LANDMARK_SETS
                 if scale is not None
             },
@@ -218,7 +486,4 @@ register(
 )
 
 
-def content_hash(value: Any) -> str:
-    """SHA-256 (first 16 hex digits) of the canonical JSON of ``value``."""
-    return hashlib.sha256(canonical_json(value).encode()).hexdigest()[:16]
 
