@@ -285,3 +285,205 @@ def test_connectivity_is_sampled_along_the_move_and_sees_the_chain_break():
     assert swarm.log.connectivity_fraction(3) == pytest.approx(np.mean(flags))
     assert len(swarm.log.frames) == 1 + len(samples)
     np.testing.assert_allclose(swarm.log.frames[-1][2], swarm.truth_X_GM())
+
+
+# --- the controller does not know which robots it talks to -------------------------------------
+
+
+def _control_sources():
+    import ast
+    from pathlib import Path
+
+    import tetherswarm.control as control
+
+    for path in sorted(Path(control.__file__).parent.glob("*.py")):
+        yield path.name, ast.parse(path.read_text(encoding="utf-8"))
+
+
+def _docstring_nodes(tree):
+    import ast
+
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            if body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant):
+                yield body[0].value
+
+
+FORBIDDEN_MODULES = (
+    "irsim",
+    "tetherswarm.adapters",
+    "tetherswarm.simulation",
+    "tetherswarm.experiments",
+)
+FORBIDDEN_WORDS = ("irsim", "ir-sim", "simulatedswarm", "backend")
+IO_SURFACE = {"roster", "execute", "sense"}
+
+
+def backend_branches(tree) -> list[str]:
+    """Every way a module could tell one SwarmIO implementation from another."""
+    import ast
+
+    found = []
+    # Nothing below the robot interface is imported: no simulator, adapter or experiment.
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            mods = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            mods = [node.module or ""]
+        else:
+            continue
+        found += [f"import {m}" for m in mods if m.startswith(FORBIDDEN_MODULES)]
+    # No identifier or string (docstrings aside) names a backend.
+    docs = {id(n) for n in _docstring_nodes(tree)}
+    for node in ast.walk(tree):
+        text = None
+        if isinstance(node, ast.Name):
+            text = node.id
+        elif isinstance(node, ast.Attribute):
+            text = node.attr
+        elif isinstance(node, ast.arg | ast.keyword):
+            text = node.arg
+        elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+            text = None if id(node) in docs else node.value
+        if text is not None and any(w in text.lower() for w in FORBIDDEN_WORDS):
+            found.append(f"names {text!r}")
+    # The robots (anything annotated SwarmIO) are used through the interface only and never
+    # inspected for their type.
+    io_names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.arg | ast.AnnAssign) and node.annotation is not None:
+            if "SwarmIO" in ast.unparse(node.annotation):
+                io_names.add(node.arg if isinstance(node, ast.arg) else ast.unparse(node.target))
+    io_names = {n.split(".")[-1] for n in io_names}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name | ast.Attribute):
+            base = node.value.id if isinstance(node.value, ast.Name) else node.value.attr
+            if base in io_names and node.attr not in IO_SURFACE:
+                found.append(f"uses {base}.{node.attr}")
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):
+            if node.func.id in ("isinstance", "issubclass", "type", "hasattr", "getattr"):
+                if node.args and ast.unparse(node.args[0]).split(".")[-1] in io_names:
+                    found.append(f"inspects {ast.unparse(node)}")
+    return found
+
+
+def test_the_backend_check_sees_branches():
+    import ast
+
+    code = textwrap.dedent(
+        """
+        from tetherswarm.adapters.irsim import IrSimSwarm
+        def run(io: SwarmIO, backend="irsim"):
+            if isinstance(io, IrSimSwarm):
+                return io.env
+            return type(io), io.sense()
+        """
+    )
+    found = backend_branches(ast.parse(code))
+    assert "import tetherswarm.adapters.irsim" in found
+    assert "uses io.env" in found and "names 'IrSimSwarm'" in found
+    assert "inspects isinstance(io, IrSimSwarm)" in found and "inspects type(io)" in found
+    assert "names 'backend'" in found and "names 'irsim'" in found
+    assert not any("io.sense" in f for f in found)
+
+
+def test_control_package_has_no_branch_on_the_backend():
+    sources = dict(_control_sources())
+    assert {"controller.py", "stages.py", "baselines.py"} <= set(sources)
+    for name, tree in sources.items():
+        assert backend_branches(tree) == [], name
+
+
+class HiddenRobots:
+    """The robots as a controller on real hardware would see them: the interface, nothing else."""
+
+    def __init__(self, swarm):
+        self._execute, self._sense, self._roster = swarm.execute, swarm.sense, swarm.roster
+
+    @property
+    def roster(self):
+        return self._roster
+
+    def execute(self, commands):
+        return self._execute(commands)
+
+    def sense(self):
+        return self._sense()
+
+
+def test_controller_runs_identically_behind_a_bare_interface():
+    from dataclasses import replace
+
+    from tetherswarm.control.controller import initial_poses, run_tether_strategy
+    from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+    from tetherswarm.planning.tether_plan import plan_tethers
+
+    setup = load_scenario(builtin_scenario_path("fig11")).setup()
+    setup = replace(setup, configurations=setup.configurations[:3])  # C_0..C_2: quick
+    plan = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
+    X0 = initial_poses(setup.configurations[0], setup.roster)
+
+    def run(wrap):
+        swarm = IrSimSwarm(setup.world, setup.roster, X0, motion=setup.motion,
+                           sensing=setup.sensing, rng=np.random.default_rng(5))  # fmt: skip
+        log = run_tether_strategy(wrap(swarm), plan, motion=setup.motion, sensing=setup.sensing,
+                                  params=setup.controller)  # fmt: skip
+        return log.to_dict(), swarm.truth_X_GM()
+
+    (log_a, X_a), (log_b, X_b) = run(lambda s: s), run(HiddenRobots)
+    assert log_a == log_b
+    np.testing.assert_array_equal(X_a, X_b)
+    assert log_a["n_execute"] > 0 and log_a["n_localize"] > 0
+
+
+# --- the Fig. 11 set-up in IR-SIM ---------------------------------------------------------------
+
+FIG11_RUNS = 3
+
+
+@pytest.fixture(scope="module")
+def fig11_in_irsim():
+    from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+    from tetherswarm.experiments.single_run import run_scenario
+
+    scenario = load_scenario(builtin_scenario_path("fig11"))
+    setup = scenario.setup()
+    out = {"tether": [], "open-loop": []}
+    for child in np.random.SeedSequence(scenario.seed).spawn(FIG11_RUNS):
+        for strategy in out:
+            rng = np.random.default_rng(child)  # both strategies face the same noise stream
+            out[strategy].append(run_scenario(setup, strategy=strategy, rng=rng, backend="irsim"))
+    return out
+
+
+def _errors(runs, field):
+    return np.array([[getattr(c, field) for c in r.configurations] for r in runs])
+
+
+def test_fig11_in_irsim_tether_keeps_the_corrected_error_bounded(fig11_in_irsim):
+    tether = fig11_in_irsim["tether"]
+    assert all(r.backend == "irsim" and r.strategy == "tether" for r in tether)
+    corrected = _errors(tether, "e_m_final")
+    initial = _errors(tether, "e_m_initial")
+    assert corrected.shape == (FIG11_RUNS, 8)
+    # Bounded: the mean corrected error stays a few centimetres over 1.76 m of travel (open
+    # loop passes 60 mm by C_2), and the corrections remove most of the initial error.
+    assert np.all(corrected.mean(axis=0) < 60.0)
+    assert corrected.mean() < 0.6 * initial.mean()
+    # The tethers held: every final tether's chain was connected at the end of its placement
+    # in most configurations (in and out of IR-SIM alike, a few sensor drops miss).
+    connected = np.array([[bool(c.tether_connected) for c in r.configurations] for r in tether])
+    assert connected.mean() > 0.5
+
+
+def test_fig11_in_irsim_tether_beats_open_loop(fig11_in_irsim):
+    tether = _errors(fig11_in_irsim["tether"], "e_m_final")
+    loose = _errors(fig11_in_irsim["open-loop"], "e_m_final")
+    # Open loop accumulates the error of every leg; the tether strategy does not.
+    assert np.all(np.diff(loose.mean(axis=0)) > 0.0)
+    assert np.all(tether[:, 1:] < loose[:, 1:])  # paired by seed, from C_2 on
+    assert np.all(tether.mean(axis=0)[3:] < 0.25 * loose.mean(axis=0)[3:])
+    p_t = np.array([r.p_m for r in fig11_in_irsim["tether"]])
+    p_o = np.array([r.p_m for r in fig11_in_irsim["open-loop"]])
+    assert np.all(p_t < 0.25 * p_o)

@@ -56,7 +56,7 @@ MM_PER_M = 1000.0
 #: Forward speed of the straight leg [mm/s].
 LINEAR_SPEED = 100.0
 #: Turning rate of the turn in place [rad/s].
-ANGULAR_SPEED = np.pi / 2
+ANGULAR_SPEED = np.pi
 #: Radius of a member's disc in IR-SIM [mm]; within the planner's default clearance (10 mm).
 ROBOT_RADIUS = 5.0
 #: Straight leg [mm] and turn [rad] at which IR-SIM's noise matches our motion model.
