@@ -19,7 +19,14 @@ from tetherswarm.control.controller import initial_poses
 from tetherswarm.control.interfaces import SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, PlacementRecord, RunLog
 from tetherswarm.control.params import ControllerParams
-from tetherswarm.control.stages import Tags, Team, chain_predecessors, closed_loop, move_round
+from tetherswarm.control.stages import (
+    Tags,
+    Team,
+    chain_predecessors,
+    closed_loop,
+    face_goals,
+    move_round,
+)
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
@@ -114,6 +121,7 @@ def run_static(
     params: ControllerParams | None = None,
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     initial_belief: Belief | None = None,
+    face_first: bool = True,
 ) -> RunLog:
     """Static-sensor tethers (paper VI.A) with closed-loop corrections (Algorithm 1).
 
@@ -122,7 +130,9 @@ def run_static(
     next rider, whose move there is guarded against its predecessor (the previous dropped
     sensor, or the home base) with the planned distance, when ``params.sensor_feedback``.
     Dropped sensors never move again. Needs as many sensors as drop points; with fewer, the
-    last drop points stay empty and a ``"sensors_exhausted"`` event is recorded.
+    last drop points stay empty and a ``"sensors_exhausted"`` event is recorded. Members turn
+    first and are re-localized before driving as in the tether strategy (``face_first`` for
+    the robots, ``params.sensor_feedback`` for the sensors).
     """
     params = params if params is not None else ControllerParams()
     configs = tuple(configurations)
@@ -133,7 +143,8 @@ def run_static(
         else Belief.exact(initial_poses(configs[0], roster))
     )
     log = RunLog("static")
-    team = Team(io, belief, motion, sensing, params, log, world, on_checkpoint)
+    team = Team(io, belief, motion, sensing, params, log, world, on_checkpoint,
+                face_first=face_first)  # fmt: skip
     p_GD, segment = static_drop_points(configs, planner.spacing)
     sensors = roster.sensors.tolist()
     dropped: list[int] = []  # members, in drop order
@@ -156,6 +167,9 @@ def run_static(
             goals[m] = configs[i].centroid
         predecessor = chain_predecessors(chain, HOME_BASE_ID) if params.sensor_feedback else {}
         tags = Tags("initial", i, HOME_BASE_ID if chain else None, chain)
+        facing = {m: g for m, g in goals.items()
+                  if (m in robots and face_first) or (m not in robots and params.sensor_feedback)}
+        face_goals(team, facing, tags=tags)
         executed = move_round(team, goals, predecessor=predecessor, tags=tags,
                               spacing=planner.spacing)
         dropped.extend(new)

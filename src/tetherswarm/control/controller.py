@@ -130,6 +130,7 @@ def run_tether_strategy(
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     initial_belief: Belief | None = None,
     replan: Replanner | None = None,
+    face_first: bool = True,
 ) -> RunLog:
     """Execute ``plan`` through ``io`` with the three-stage tether strategy (IV.B).
 
@@ -150,6 +151,11 @@ def run_tether_strategy(
     replan : Replanner, optional
         Consulted on failed switches, revealed obstacles and lost members (IV.C); without
         it the events are only recorded.
+    face_first : bool
+        Robots that must turn more than ``PRE_TURN_MIN`` for their initial motion turn in
+        place first and the team is re-localized before they drive (the turn error of the
+        calibrated noise grows with the turn; a heading error becomes a lateral error of the
+        whole leg). False: the paper's open-loop initial motion, one command per robot.
 
     Returns
     -------
@@ -168,7 +174,8 @@ def run_tether_strategy(
         else Belief.exact(initial_poses(configurations[0], roster))
     )
     log = RunLog("tether")
-    team = Team(io, belief, motion, sensing, params, log, plan.world, on_checkpoint)
+    team = Team(io, belief, motion, sensing, params, log, plan.world, on_checkpoint,
+                face_first=face_first)  # fmt: skip
     i = 1
     replans = 0
     while i < len(configurations):

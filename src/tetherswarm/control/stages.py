@@ -52,6 +52,12 @@ GUARD_CAP_FRACTION = 0.9
 EXTEND_MARGIN = 5.0
 #: Planned moves shorter than this are not commanded [mm].
 MIN_MOVE = 1e-6
+#: Members that must turn more than this [rad] first turn in place and are re-localized before
+#: they drive: the turn error grows with the turn, and a heading error becomes a lateral error
+#: of the whole drive; after the re-localization only a small re-aim turn is left.
+PRE_TURN_MIN = np.deg2rad(15.0)
+#: Members believed closer than this to another [mm] do not turn first (see face_goals).
+MIN_SEPARATION = 5.0
 #: Smallest tolerance of "off its node" [mm]: about twice the localization error of a tether
 #: node, so that sensor correction does not chase estimation noise.
 MIN_NODE_TOLERANCE = 3.0
@@ -109,6 +115,9 @@ class Team:
     pending: list[Event] = field(default_factory=list)
     #: Sensors (0-based) that served on a tether.
     served: set[int] = field(default_factory=set)
+    #: Robots turn toward their goal and are re-localized before the straight leg of their
+    #: initial motion (:func:`face_goals`); False: the paper's open-loop initial motion.
+    face_first: bool = True
 
     @property
     def roster(self) -> Roster:
@@ -275,6 +284,36 @@ def move_round(
     return team.execute(commands)
 
 
+def face_goals(team: Team, goals: Mapping[int, FloatArray], *, tags: Tags) -> bool:
+    """Turn members toward their goals first, then localize; True if any turned.
+
+    Only turns larger than :data:`PRE_TURN_MIN` are made first: the first half of a
+    turn-then-straight move, with feedback (headings from the mutual bearings) before the
+    straight leg.
+    """
+    if not goals:
+        return False
+    members = np.array(sorted(goals), dtype=np.int64)
+    p_goal = np.array([goals[int(m)] for m in members], dtype=float).reshape(-1, 2)
+    p = team.belief.p_GM
+    turn, distance = command_to(team.belief.X_GM[members], p_goal)
+    big = (distance > MIN_MOVE) & (np.abs(turn) > PRE_TURN_MIN)
+    # A member standing on another (all sensors start on the home base) reads no bearing
+    # that could tell its heading; turning it first would gain nothing.
+    gap = np.hypot(*(p[members][:, None, :] - p[None, :, :]).transpose(2, 0, 1))
+    gap[np.arange(len(members)), members] = np.inf
+    big &= gap.min(axis=1) > MIN_SEPARATION
+    if not big.any():
+        return False
+    team.execute(
+        Commands(members[big], turn[big], np.zeros(int(big.sum())), stage=tags.stage,
+                 configuration=tags.configuration, connectivity_point=tags.connectivity_point,
+                 chain=tags.chain)
+    )  # fmt: skip
+    team.localize()
+    return True
+
+
 def tether_chain(tether: Tether, roster: Roster) -> tuple[int, ...]:
     """Member indices of a tether's nodes, from the connectivity point outward."""
     return tuple(roster.sensor_member(s) for s in tether.sensors)
@@ -339,11 +378,13 @@ def _ride_and_drop(
     robot_goals: FloatArray | None,
     tags: Tags,
     spacing: float,
+    feedback: bool,
 ) -> int:
     """Execute sensor legs vertex by vertex, end-aligned, robots in the last ``execute``.
 
     All sensors arrive together; the robots move with the sensors' last segments (one time
-    parameterisation).
+    parameterisation). With ``feedback`` the sensors, and with ``team.face_first`` the robots,
+    face their goals first (:func:`face_goals`).
 
     Returns the number of guards that fired; a sensor whose guard fired is dropped there
     and skips the rest of its leg.
@@ -361,9 +402,13 @@ def _ride_and_drop(
             m = roster.sensor_member(s)
             if j >= 0 and m not in dropped:
                 goals[m] = np.asarray(leg[j + 1], dtype=float)
+        facing = dict(goals) if feedback else {}
         if robot_goals is not None and r == n_rounds - 1:
             for k, m in enumerate(roster.robots.tolist()):
                 goals[m] = robot_goals[k]
+                if team.face_first:
+                    facing[m] = robot_goals[k]
+        face_goals(team, facing, tags=tags)
         executed = move_round(team, goals, predecessor=predecessor, tags=tags, spacing=spacing)
         if executed is not None and executed.guarded.any():
             fired = executed.members[executed.guarded]
@@ -399,6 +444,7 @@ def _convoy(
             roster.sensor_member(s): point_along(leg, length[s] * r / n_rounds)
             for s, leg in legs.items()
         }
+        face_goals(team, goals, tags=tags)
         executed = move_round(team, goals, predecessor=predecessor, tags=tags, spacing=spacing,
                               max_step=max_step)  # fmt: skip
         if executed is not None:
@@ -462,9 +508,9 @@ def place_tether(
             first = {tether.sensors[0]: legs[tether.sensors[0]]}
             legs = {s: g for s, g in legs.items() if s != tether.sensors[0]}
             fired += _ride_and_drop(team, first, predecessor=predecessor, robot_goals=None,
-                                    tags=tags, spacing=spacing)  # fmt: skip
+                                    tags=tags, spacing=spacing, feedback=feedback)  # fmt: skip
         fired += _ride_and_drop(team, legs, predecessor=predecessor, robot_goals=p_GR_goal,
-                                tags=tags, spacing=spacing)  # fmt: skip
+                                tags=tags, spacing=spacing, feedback=feedback)  # fmt: skip
     record = PlacementRecord(configuration, tether.kind, cp, chain, guarded=fired)
     if feedback:
         correct_sensors(team, tether, record, stage=stage, spacing=spacing,
@@ -549,8 +595,10 @@ def correct_sensors(
         ]  # fmt: skip
         if not off or rounds >= team.params.max_sensor_corrections:
             break
-        move_round(team, {m: node_of[m] for m in off}, predecessor=predecessor, tags=tags,
-                   spacing=spacing, max_step=max_step)  # fmt: skip
+        goals = {m: node_of[m] for m in off}
+        face_goals(team, goals, tags=tags)
+        move_round(team, goals, predecessor=predecessor, tags=tags, spacing=spacing,
+                   max_step=max_step)  # fmt: skip
         rounds += 1
         record.corrected += len(off)
     record.correction_rounds = rounds
