@@ -442,7 +442,7 @@ MALFORMED: list[tuple[str, str, tuple[str, ...]]] = [
         BASE + "events:\n  - {kind: sensor_failure, configuration: 5, member: S9}\n"
         "  - {kind: crash, configuration: 0, member: R1}\n",
         (
-            "events[1].kind: must be 'sensor_failure', got 'crash'",
+            "events[1].kind: must be 'sensor_failure' or 'switch_failure', got 'crash'",
             "events[1].configuration: must be >= 1, got 0",
             "events[1].member: must name a sensor like 'S3', got 'R1'",
             "events[0].configuration: must be <= 1 (the last configuration), got 5",

@@ -63,7 +63,11 @@ def _summary_rows(s: Scenario) -> list[tuple[str, str]]:
     c = s.controller
     p = s.planner
     spacing = z.sensing_range / p.safety_factor
-    events = "; ".join(f"{e.member} fails at C_{e.configuration}" for e in s.events) or "none"
+    events = "; ".join(
+        f"{e.member} {'fails' if e.kind == 'sensor_failure' else 'slips off its node'} at "
+        f"C_{e.configuration}"
+        for e in s.events
+    ) or "none"
     rows = [
         ("description", s.description or "-"),
         ("seed / runs", f"{s.seed} / {s.runs}"),

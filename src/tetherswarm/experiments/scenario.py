@@ -34,7 +34,8 @@ Schema (defaults in brackets; ``[x, y]`` in mm)::
     planner: {safety_factor: 2.0, clearance: 10.0, path_method: visibility|rrtstar,
               connectivity_search: auto|exhaustive|tabu, allocation: exact|ga,
               delta_overrides: {L1: 0.01, ...}, seed: int [scenario seed]}
-    events: [{kind: sensor_failure, configuration: i (1..n_c), member: "S3"}]   [[]]
+    events: [{kind: sensor_failure | switch_failure, configuration: i (1..n_c),
+              member: "S3"}]                                                   [[]]
     faults: {sensor_failure_rate: 0.0}
 
 ``robots`` is the topology ``p_CR`` in the configuration frame C (eq. 16): it must have
@@ -404,9 +405,13 @@ class PlannerSpec(_Spec):
 
 
 class EventSpec(_Spec):
-    """A scheduled fault: ``{kind: sensor_failure, configuration: i, member: "S3"}``."""
+    """A scheduled fault: ``{kind: sensor_failure, configuration: i, member: "S3"}``.
 
-    kind: Literal["sensor_failure"]
+    ``switch_failure``: the named sensor slips off its node of the intermediate tether of
+    ``C_i`` (see :class:`tetherswarm.experiments.faults.SwitchFailure`).
+    """
+
+    kind: Literal["sensor_failure", "switch_failure"]
     configuration: Annotated[Int, Field(ge=1)]
     member: Str
 
@@ -437,11 +442,13 @@ class FaultEvent:
     Parameters
     ----------
     kind : str
-        ``"sensor_failure"``.
+        ``"sensor_failure"`` (the sensor stops responding) or ``"switch_failure"`` (the
+        sensor slips off its node of the intermediate tether of ``C_i``, out of range of the
+        new connectivity point: :class:`tetherswarm.experiments.faults.SwitchFailure`).
     configuration : int
-        The sensor fails while the swarm serves ``C_i`` (``1 <= i <= n_c``).
+        The fault happens while the swarm serves ``C_i`` (``1 <= i <= n_c``).
     member : str
-        ``"S3"``: the member that fails.
+        ``"S3"``: the sensor concerned.
     """
 
     kind: str
@@ -1325,6 +1332,8 @@ def _check_events(
                 f"events[{k}].member: no sensor {e.member!r} "
                 f"(sensors.n_sensors = {sensors.n_sensors})"
             )
+        if e.kind != "sensor_failure":
+            continue
         if e.member in first:
             errors.append(
                 f"events[{k}].member: {e.member!r} already fails in events[{first[e.member]}]"
