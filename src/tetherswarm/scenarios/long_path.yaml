@@ -1,5 +1,6 @@
 # Bounded error along a long path (issue 5): ten configurations, 200 mm apart, moving straight
-# away from the home base, with a pair of landmarks beside the path every 400 mm (from 200 mm on).
+# away from the home base; beside each configuration, alternately left and right of the path,
+# a pair of landmarks 80 mm apart, so that every configuration sees the same geometry.
 #
 # Why pairs: a range-bearing reading of one landmark fixes a member's position only up to a
 # rotation about that landmark (its own heading is unknown), so a tether hanging from a
@@ -8,7 +9,7 @@
 # corrected motion error -- stays bounded however far the swarm travels. The open-loop
 # baseline on the same path accumulates error with every configuration.
 name: long_path
-description: 10 configurations straight away from home base, landmark pairs every 400 mm.
+description: 10 configurations straight away from home base, a landmark pair beside each.
 seed: 5
 runs: 50
 
@@ -16,15 +17,25 @@ world:
   bounds: [-400, -600, 2500, 600]
   landmarks:
     - {id: L1, position: [200, 120]}
-    - {id: L2, position: [300, 120]}
-    - {id: L3, position: [600, -120]}
-    - {id: L4, position: [700, -120]}
-    - {id: L5, position: [1000, 120]}
-    - {id: L6, position: [1100, 120]}
-    - {id: L7, position: [1400, -120]}
-    - {id: L8, position: [1500, -120]}
-    - {id: L9, position: [1800, 120]}
-    - {id: L10, position: [1900, 120]}
+    - {id: L2, position: [280, 120]}
+    - {id: L3, position: [400, -120]}
+    - {id: L4, position: [480, -120]}
+    - {id: L5, position: [600, 120]}
+    - {id: L6, position: [680, 120]}
+    - {id: L7, position: [800, -120]}
+    - {id: L8, position: [880, -120]}
+    - {id: L9, position: [1000, 120]}
+    - {id: L10, position: [1080, 120]}
+    - {id: L11, position: [1200, -120]}
+    - {id: L12, position: [1280, -120]}
+    - {id: L13, position: [1400, 120]}
+    - {id: L14, position: [1480, 120]}
+    - {id: L15, position: [1600, -120]}
+    - {id: L16, position: [1680, -120]}
+    - {id: L17, position: [1800, 120]}
+    - {id: L18, position: [1880, 120]}
+    - {id: L19, position: [2000, -120]}
+    - {id: L20, position: [2080, -120]}
 
 swarm:
   n_robots: 6
