@@ -218,6 +218,24 @@ class SimulatedSwarm:
             raise ValueError("the home-base sensor cannot fail")
         self._alive[member] = False
 
+    def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
+        """Move a member's true position by ``delta (2,)`` [mm] without it knowing.
+
+        Fault injection for the experiment layer (a wheel slip, a push: see
+        :class:`tetherswarm.experiments.faults.SwitchFailure`); its odometry reports nothing.
+
+        Raises
+        ------
+        ValueError
+            For the home base, or if the new position lies inside an obstacle.
+        """
+        if member == HOME:
+            raise ValueError("the home-base sensor cannot be displaced")
+        p = self._X[member, :2] + np.asarray(delta, dtype=float).reshape(2)
+        if self._region.contains_interior(p[None])[0]:
+            raise ValueError(f"displace_member: {p.tolist()} lies inside an obstacle")
+        self._X[member, :2] = p
+
     # --- truth (experiment layer only) ------------------------------------------------------
     def truth_X_GM(self) -> FloatArray:
         """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
