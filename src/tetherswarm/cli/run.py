@@ -1,0 +1,135 @@
+"""``tetherswarm run SCENARIO [--strategy ...] [--estimator ...] [--seed N] [--out DIR] ...``.
+
+Runs one strategy on a scenario, prints a per-configuration table, and writes
+``DIR/result.json``, ``DIR/final.png`` (desired vs. true final positions with the tethers,
+like the paper's Figs. 14-15) and, with ``--animate``, ``DIR/run.gif``.
+"""
+
+from __future__ import annotations
+
+import json
+from enum import StrEnum
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from tetherswarm.cli import app
+from tetherswarm.experiments.scenario import (
+    builtin_scenario_names,
+    builtin_scenario_path,
+    load_scenario,
+)
+from tetherswarm.experiments.single_run import RunResult, run_scenario
+
+
+class Strategy(StrEnum):
+    """Strategies of ``--strategy``."""
+
+    tether = "tether"
+    open_loop = "open-loop"
+    static = "static"
+
+
+class Estimator(StrEnum):
+    """Estimators of ``--estimator``."""
+
+    paper = "paper"
+    joint = "joint"
+
+
+class Backend(StrEnum):
+    """Simulators of ``--backend``."""
+
+    sim = "sim"
+    irsim = "irsim"
+
+
+def resolve_scenario(file: str) -> str:
+    """Return the path as given, or the packaged scenario of that name if no such file."""
+    if not Path(file).exists() and file in builtin_scenario_names():
+        return str(builtin_scenario_path(file))
+    return file
+
+
+def _mm(x: float | None) -> str:
+    return "-" if x is None else f"{x:.2f}"
+
+
+def result_table(result: RunResult) -> Table:
+    """One row per configuration: errors (eqs. 6, 17, 18), corrections, connectivity."""
+    t = Table(title=f"{result.scenario}: {result.strategy} (seed {result.seed}, "
+                    f"estimator {result.estimator or '-'})")  # fmt: skip
+    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "e_l", "corr.",
+                 "connected", "tether"):  # fmt: skip
+        t.add_column(name, justify="left" if name in ("C", "point") else "right", no_wrap=True)
+    for c in result.configurations:
+        frac = "-" if c.connectivity_fraction is None else f"{c.connectivity_fraction:.0%}"
+        held = "-" if c.tether_connected is None else ("yes" if c.tether_connected else "NO")
+        t.add_row(f"C{c.index}", c.connectivity_point or "-", _mm(c.e_m_initial),
+                  _mm(c.e_m_final), _mm(c.e_m_hat_final), _mm(c.e_l), str(c.corrections),
+                  frac, held)  # fmt: skip
+    return t
+
+
+def write_outputs(result: RunResult, out: Path, *, animate: bool) -> list[Path]:
+    """Write ``result.json``, ``final.png`` and (``animate``) ``run.gif`` into ``out``."""
+    from tetherswarm.plotting.run import animate_run, plot_final, save_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    written = [out / "result.json"]
+    written[0].write_text(json.dumps(result.to_dict(), indent=1))
+    written.append(save_figure(plot_final(result), out / "final.png"))
+    if animate:
+        written.append(animate_run(result, out / "run.gif"))
+    return written
+
+
+@app.command()
+def run(
+    scenario: Annotated[str, typer.Argument(help="Scenario YAML file or built-in name.")],
+    strategy: Annotated[
+        Strategy, typer.Option("--strategy", help="Swarm-motion strategy.")
+    ] = Strategy.tether,
+    estimator: Annotated[
+        Estimator | None,
+        typer.Option("--estimator", help="Localization method (default: the scenario's)."),
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
+    ] = None,
+    out: Annotated[
+        Path, typer.Option("--out", help="Output directory (created if missing).")
+    ] = Path("tetherswarm-run"),
+    animate: Annotated[bool, typer.Option("--animate", help="Also write run.gif.")] = False,
+    backend: Annotated[
+        Backend, typer.Option("--backend", help="Simulator: ours or IR-SIM.")
+    ] = Backend.sim,
+    overrides: Annotated[
+        list[str] | None,
+        typer.Option("--set", help="Override a scenario field, e.g. sensors.n_sensors=6."),
+    ] = None,
+) -> None:
+    """Run one strategy on a scenario and score it against the simulator's truth."""
+    sc = load_scenario(resolve_scenario(scenario), overrides or ())
+    setup = sc.setup()
+    result = run_scenario(
+        setup,
+        strategy=strategy.value,
+        estimator=estimator.value if estimator is not None else None,
+        seed=seed,
+        backend=backend.value,
+        record_frames=animate,
+    )
+    console = Console()
+    console.print(result_table(result))
+    console.print(
+        f"p_m (eq. 19) = {result.p_m:.4f}; sensors used: {result.sensors_used}; "
+        f"events: {len(result.events)}; {result.timings['total']:.2f} s"
+    )
+    for e in result.events:
+        console.print(f"  event C{e.configuration} {e.stage}: {e.kind} -- {e.detail}")
+    for path in write_outputs(result, out, animate=animate):
+        console.print(f"wrote {path}")

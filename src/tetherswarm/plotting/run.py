@@ -1,0 +1,201 @@
+"""Pictures of a run: final positions with tethers (paper Figs. 14-15), errors, animation.
+
+All functions take a :class:`~tetherswarm.experiments.single_run.RunResult` and draw on a
+matplotlib ``Axes`` (a new headless figure when none is given); nothing here uses pyplot.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.patches import Polygon as PolygonPatch
+from numpy.typing import NDArray
+
+from tetherswarm.world import World
+
+if TYPE_CHECKING:
+    from tetherswarm.experiments.single_run import RunResult
+
+FloatArray = NDArray[np.float64]
+
+STRATEGY_COLOURS = {"tether": "tab:red", "static": "tab:purple", "open-loop": "tab:green"}
+
+
+def _new_axes(figsize: tuple[float, float] = (10.0, 6.0)) -> Axes:
+    fig = Figure(figsize=figsize)
+    FigureCanvasAgg(fig)
+    return fig.subplots()
+
+
+def draw_world(world: World, ax: Axes) -> None:
+    """Obstacles (unknown ones hatched), landmarks and the home base."""
+    for obs in world.obstacles:
+        ax.add_patch(
+            PolygonPatch(np.asarray(obs.vertices), closed=True,
+                         facecolor="0.6" if obs.known else "none", edgecolor="0.3",
+                         hatch=None if obs.known else "//", linewidth=0.8)
+        )  # fmt: skip
+    ax.plot([0.0], [0.0], marker="s", color="k", markersize=8, linestyle="none", label="L0")
+    if world.landmarks:
+        p = world.p_GL
+        ax.plot(p[:, 0], p[:, 1], marker="^", color="tab:orange", markersize=8,
+                linestyle="none", label="landmarks")  # fmt: skip
+        for lm in world.landmarks:
+            ax.annotate(lm.id, (float(lm.p_GL[0]), float(lm.p_GL[1])), textcoords="offset points",
+                        xytext=(4, 4), fontsize=8)  # fmt: skip
+
+
+def _chain_points(world: World, cp: str | None, p_chain: FloatArray) -> FloatArray:
+    if cp is None or len(p_chain) == 0:
+        return np.zeros((0, 2))
+    return np.vstack([world.connectivity_points[cp][None], p_chain])
+
+
+def plot_final(result: RunResult, ax: Axes | None = None) -> Axes:
+    """Draw the desired and final true robot positions of every configuration, with tethers.
+
+    Desired positions are blue dots, final true ones red stars, the final tethers at their
+    true positions green crosses linked from the connectivity point: all configurations
+    superposed, like the paper's Fig. 15.
+    """
+    if ax is None:
+        ax = _new_axes()
+    draw_world(result.world, ax)
+    n_R = result.roster.n_robots
+    for k, c in enumerate(result.configurations):
+        first = k == 0
+        ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], "o", color="tab:blue", markersize=4,
+                label="desired" if first else None)  # fmt: skip
+        ax.plot(c.p_GR_true[:, 0], c.p_GR_true[:, 1], "*", color="tab:red", markersize=6,
+                label="true (final)" if first else None)  # fmt: skip
+        if c.chain:
+            p_chain = c.p_GS_true[[m - 1 - n_R for m in c.chain]]
+            pts = _chain_points(result.world, c.connectivity_point, p_chain)
+            ax.plot(pts[:, 0], pts[:, 1], "-", color="tab:green", linewidth=0.8, alpha=0.6)
+            ax.plot(p_chain[:, 0], p_chain[:, 1], "x", color="tab:green",
+                    label="tether (true)" if first else None)  # fmt: skip
+        centre = c.p_GR_des.mean(axis=0)
+        ax.annotate(f"C{c.index}", (float(centre[0]), float(centre[1])),
+                    textcoords="offset points", xytext=(0, 12),
+                    fontsize=8, ha="center")  # fmt: skip
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.set_title(f"{result.scenario}: {result.strategy}, seed {result.seed}, "
+                 f"p_m = {result.p_m:.3f}")  # fmt: skip
+    ax.legend(loc="best", fontsize=8)
+    return ax
+
+
+def plot_errors(results: Mapping[str, RunResult], ax: Axes | None = None) -> Axes:
+    """Motion error per configuration (eq. 17) of several strategies (like Figs. 11, 16).
+
+    The tether strategy is drawn twice: after the initial motion and after the corrections.
+    """
+    if ax is None:
+        ax = _new_axes((8.0, 4.5))
+    for name, r in results.items():
+        i = [c.index for c in r.configurations]
+        colour = STRATEGY_COLOURS.get(name, None)
+        ax.plot(i, [c.e_m_final for c in r.configurations], "o-", color=colour,
+                label=f"{name}" + (" (corrected)" if name != "open-loop" else ""))  # fmt: skip
+        if name == "tether":
+            ax.plot(i, [c.e_m_initial for c in r.configurations], "*--", color="tab:blue",
+                    label="tether (initial motion)")  # fmt: skip
+    ax.set_yscale("log")
+    ax.set_xlabel("configuration")
+    ax.set_ylabel("motion error e_m [mm]")
+    ax.legend(fontsize=8)
+    ax.grid(True, which="both", alpha=0.3)
+    return ax
+
+
+def save_figure(ax: Axes, path: str | os.PathLike[str], dpi: int = 110) -> Path:
+    """Write the figure of ``ax`` to ``path`` (parents created)."""
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig = ax.figure
+    assert isinstance(fig, Figure)
+    fig.tight_layout()
+    fig.savefig(out, dpi=dpi)
+    return out
+
+
+def animate_run(
+    result: RunResult,
+    path: str | os.PathLike[str],
+    *,
+    max_frames: int = 120,
+    fps: int = 10,
+    dpi: int = 70,
+) -> Path:
+    """Write a GIF of the whole execution: swarm, sensors, tether links, landmarks.
+
+    Needs ``result.frames`` (``run_scenario(..., record_frames=True)``); frames are evenly
+    subsampled to at most ``max_frames``.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    if not result.frames:
+        raise ValueError("animate_run: the result has no frames (run with record_frames=True)")
+    frames = result.frames
+    step = max(1, int(np.ceil(len(frames) / max_frames)))
+    picked = frames[::step]
+    if picked[-1] is not frames[-1]:
+        picked.append(frames[-1])
+    roster, world = result.roster, result.world
+    robots, sensors = roster.robots, roster.sensors
+    by_index = {c.index: c for c in result.configurations}
+    X_all = np.concatenate([f[2][:, :2] for f in frames])
+    lo, hi = X_all.min(axis=0), X_all.max(axis=0)
+    if world.landmarks:
+        lo = np.minimum(lo, world.p_GL.min(axis=0))
+        hi = np.maximum(hi, world.p_GL.max(axis=0))
+    pad = 0.08 * float(np.max(hi - lo)) + 50.0
+
+    ax = _new_axes((7.0, 4.5))
+    fig = ax.figure
+    assert isinstance(fig, Figure)
+    draw_world(world, ax)
+    for c in result.configurations:
+        ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], ".", color="tab:blue", markersize=2,
+                alpha=0.5)  # fmt: skip
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    (rob,) = ax.plot([], [], "o", color="tab:red", markersize=4, label="robots")
+    (sen,) = ax.plot([], [], "s", color="tab:green", markersize=4, label="sensors")
+    (link,) = ax.plot([], [], "-", color="tab:green", linewidth=0.8)
+    title = ax.set_title("")
+    ax.legend(loc="upper left", fontsize=7)
+
+    def chain_of(stage: str, i: int) -> tuple[str | None, tuple[int, ...]]:
+        c = by_index.get(i)
+        if c is None:
+            return None, ()
+        if stage == "tether" and c.intermediate_connectivity_point is not None:
+            return c.intermediate_connectivity_point, c.intermediate_chain
+        return c.connectivity_point, c.chain
+
+    def update(k: int) -> tuple:
+        stage, i, X = picked[k]
+        rob.set_data(X[robots, 0], X[robots, 1])
+        sen.set_data(X[sensors, 0], X[sensors, 1])
+        cp, chain = chain_of(stage, i)
+        pts = _chain_points(world, cp, X[list(chain), :2]) if chain else np.zeros((0, 2))
+        link.set_data(pts[:, 0], pts[:, 1])
+        title.set_text(f"{result.strategy}: C{i} {stage}")
+        return rob, sen, link, title
+
+    anim = FuncAnimation(fig, update, frames=len(picked), blit=False)
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
+    return out
