@@ -85,6 +85,7 @@ class Study:
     localized: np.ndarray  # (N, nodes) joint's flags
     crlb: np.ndarray | None  # (N, nodes, 3, 3) at the truth, in G
     prior_err: np.ndarray  # (N, nodes, 3) G frame
+    prior_err_tf: np.ndarray  # (N, nodes, 3) tether frame: along, cross, heading
     prior_nees: np.ndarray  # (N, nodes)
     extra: dict[str, np.ndarray]
 
@@ -117,7 +118,7 @@ def run_study(
     out_err: dict[str, list] = {m: [] for m in methods}
     out_dist: dict[str, list] = {m: [] for m in methods}
     out_nees: dict[str, list] = {m: [] for m in methods}
-    loc, bounds, perr, pnees = [], [], [], []
+    loc, bounds, perr, pnees, perr_tf = [], [], [], [], []
     extra: dict[str, list] = {"ml_se": [], "ml_crlb": [], "pred_bias": []}
     for ss in np.random.SeedSequence(seed).spawn(n_trials):
         t = tether_trial(rng=np.random.default_rng(ss), **trial_kw)  # type: ignore[arg-type]
@@ -137,6 +138,7 @@ def run_study(
         ep = t.prior.X_GM[1:] - t.truth[1:]
         ep[:, 2] = wrap_angle(ep[:, 2])
         perr.append(ep)
+        perr_tf.append(np.column_stack([ep[:, :2] @ R.T, ep[:, 2]]))
         pnees.append(
             np.einsum("ki,ki->k", ep, np.linalg.solve(t.prior.cov[1:], ep[..., None])[..., 0])
         )
@@ -163,6 +165,7 @@ def run_study(
         localized=np.array(loc) if loc else np.zeros((n_trials, 0), bool),
         crlb=np.array(bounds) if with_crlb else None,
         prior_err=np.array(perr),
+        prior_err_tf=np.array(perr_tf),
         prior_nees=np.array(pnees),
         extra={k: np.array(v) for k, v in extra.items() if v},
     )

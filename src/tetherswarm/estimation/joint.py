@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.sparse.csgraph import connected_components
+from scipy.linalg import cholesky_banded
+from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
 from tetherswarm.control.interfaces import HOME, Measurements
@@ -43,6 +44,8 @@ IntArray = NDArray[np.int64]
 DENSE_LIMIT = 240
 #: Memory budget (number of doubles) of one block of right-hand sides in marginal_blocks.
 _RHS_BUDGET = 4_000_000
+#: Work budget ``n w^2`` of the banded selected inversion in marginal_blocks.
+_BAND_BUDGET = 4e9
 
 
 # --------------------------------------------------------------------------------------
@@ -362,9 +365,13 @@ def solve(
 def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatArray:
     """Diagonal blocks of ``info^-1`` for the groups of columns ``cols (g, b)``.
 
-    Columns ``-1`` (fixed coordinates) get zero rows and columns in their block. Sparse
-    problems are factored once and solved for the block unit vectors in batches, so memory
-    stays bounded for thousands of members.
+    Columns ``-1`` (fixed coordinates) get zero rows and columns in their block. Small
+    problems invert densely. Sparse ones are reordered by reverse Cuthill-McKee and factored
+    as a band (LAPACK ``pbtrf``); the band of the inverse then follows from the Takahashi
+    recurrence ``Z[j+1:, j] = -Z[j+1:, j+1:] l_j``, ``Z[j, j] = 1/L_jj^2 - l_j . Z[j+1:, j]``
+    (``l_j`` column ``j`` of ``L`` below the diagonal over ``L_jj``), in ``O(n w^2)`` for
+    bandwidth ``w`` — near-linear for teams spread in the plane. Very wide bands fall back to
+    solving for the block unit vectors in batches from one sparse LU.
 
     Returns
     -------
@@ -383,9 +390,60 @@ def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatAr
         c = np.where(valid, cols, 0)
         blocks = Hinv[c[:, :, None], c[:, None, :]]
         return np.asarray(blocks * (valid[:, :, None] & valid[:, None, :]), dtype=float)
+    H = sp.csr_matrix(info)
+    n_var = H.shape[0]
+    perm = np.asarray(reverse_cuthill_mckee(H, symmetric_mode=True), dtype=np.int64)
+    Hp = H[perm][:, perm].tocoo()
+    w = int(np.abs(Hp.row - Hp.col).max(initial=0))
+    inv_perm = np.empty_like(perm)
+    inv_perm[perm] = np.arange(n_var)
+    q = np.where(valid, inv_perm[np.where(valid, cols, 0)], 0)
+    dq = np.abs(q[:, :, None] - q[:, None, :])
+    in_band = bool(np.all(dq[valid[:, :, None] & valid[:, None, :]] <= w))
+    if in_band and n_var * (w + 1) ** 2 <= _BAND_BUDGET:
+        Zb = _banded_inverse_band(Hp, w)
+        lo = np.minimum(q[:, :, None], q[:, None, :])
+        blocks = Zb[np.minimum(dq, w), lo]
+        return np.asarray(blocks * (valid[:, :, None] & valid[:, None, :]), dtype=float)
+    return _marginal_blocks_by_solves(info, cols)
+
+
+def _banded_inverse_band(Hp: sp.coo_matrix, w: int) -> FloatArray:
+    """Band ``Zb[k, j] = (H^-1)[j + k, j]``, ``k = 0..w``, of a banded SPD matrix."""
+    n = Hp.shape[0]
+    ab = np.zeros((w + 1, n))
+    low = Hp.row >= Hp.col
+    ab[Hp.row[low] - Hp.col[low], Hp.col[low]] = Hp.data[low]
+    c = cholesky_banded(ab, lower=True, check_finite=False)
+    Zb = np.zeros((w + 1, n))
+    win = np.zeros((w + 1, w + 1))  # Z[j : j + w + 1, j : j + w + 1], zero beyond n
+    nxt = np.zeros_like(win)
+    for j in range(n - 1, -1, -1):
+        cnt = min(w, n - 1 - j)
+        d = c[0, j]
+        lj = c[1 : cnt + 1, j] / d
+        z = -(win[:cnt, :cnt] @ lj)
+        zjj = 1.0 / (d * d) - float(lj @ z)
+        nxt[1:, 1:] = win[:-1, :-1]
+        nxt[0, 0] = zjj
+        nxt[1 : cnt + 1, 0] = z
+        nxt[0, 1 : cnt + 1] = z
+        nxt[cnt + 1 :, 0] = 0.0
+        nxt[0, cnt + 1 :] = 0.0
+        win, nxt = nxt, win
+        Zb[0, j] = zjj
+        Zb[1 : cnt + 1, j] = z
+    return Zb
+
+
+def _marginal_blocks_by_solves(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatArray:
+    """Diagonal blocks of ``info^-1`` from batched solves with block unit vectors."""
+    g, b = cols.shape
+    out = np.zeros((g, b, b))
+    valid = cols >= 0
     n_var = info.shape[0]
     lu = splu(
-        info.tocsc(),
+        sp.csc_matrix(info),
         permc_spec="MMD_AT_PLUS_A",
         diag_pivot_thresh=0.0,
         options={"SymmetricMode": True},
@@ -401,7 +459,6 @@ def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatAr
         E = np.zeros((n_var, len(flat)), order="F")  # SuperLU solves F-order RHS ~5x faster
         E[flat, np.arange(len(flat))] = 1.0
         S = lu.solve(E)  # (n_var, len(flat))
-        # position of each valid column of the batch inside S
         pos = np.full(c.shape, -1, dtype=np.int64)
         pos[v] = np.arange(len(flat))
         cc = np.where(v, c, 0)

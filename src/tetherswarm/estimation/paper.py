@@ -15,8 +15,8 @@
    (so the home base and landmarks dominate).
 4. **Final** (B.B): the inverse-uncertainty weighted average of each member's preliminary
    and superimposed positions; headings are the local headings (mutual bearings,
-   ``phi_j = phi_i + b_ij - b_ji + pi``) rotated into G, averaged the same way with the
-   prior heading (which only matters for a member whose heading no reading constrains).
+   ``phi_j = phi_i + b_ij - b_ji + pi``) rotated into G (a member that observes nothing
+   keeps its preliminary heading).
 
 Every connected component of the reading graph is handled on its own; components without
 the home base or a landmark are only superimposed on their preliminary estimate and flagged
@@ -243,14 +243,16 @@ def localize_paper(
         wu = 1.0 / lam_u[poses, 0]
         ws = 1.0 / np.maximum(lam_s, EXACT_VARIANCE)
         p_f = (wu[:, None] * Xu[poses, :2] + ws[:, None] * p_s) / (wu + ws)[:, None]
-        wtu = 1.0 / lam_u[poses, 1]
-        wts = 1.0 / np.maximum(lam_ths, 1e-30)
-        dth = wrap_angle(th_s - Xu[poses, 2])
-        th_f = wrap_angle(Xu[poses, 2] + wts / (wtu + wts) * dth)
+        # Headings: the local ones rotated into G (mutual bearings); a member that observes
+        # nothing has no heading reading and keeps its preliminary heading.
+        observes = np.zeros(len(poses), dtype=bool)
+        observes[sub.obs] = True
+        th_f = np.where(observes, th_s, Xu[poses, 2])
+        lam_th = np.where(observes, lam_ths, lam_u[poses, 1])
         X_out[poses, :2] = p_f
         X_out[poses, 2] = th_f
         lam_out[poses, 0] = 1.0 / (wu + ws)
-        lam_out[poses, 1] = 1.0 / (wtu + wts)
+        lam_out[poses, 1] = lam_th
         loc[poses] = has_home or len(pts) > 0
 
     X = prior.X_GM.copy()
