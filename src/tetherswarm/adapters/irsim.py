@@ -307,6 +307,17 @@ class IrSimSwarm(SimulatedSwarm):
             failed=failed,
         )
 
+    # --- faults ----------------------------------------------------------------------------
+    def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
+        """Move a member's true position by ``delta (2,)`` [mm] in IR-SIM without it knowing.
+
+        As :meth:`SimulatedSwarm.displace_member` (same checks), applied to IR-SIM's state.
+        """
+        super().displace_member(member, delta)
+        self._robots[member].set_state(_to_irsim_state(self._X[member]))
+        self.env.refresh()  # IR-SIM's collision flags for the new pose
+        self._read_states()
+
     # --- internals ------------------------------------------------------------------------
     def _read_states(self) -> None:
         """Copy IR-SIM's robot states into the poses the inherited sensing and log read."""
