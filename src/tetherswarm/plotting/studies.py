@@ -99,6 +99,12 @@ def plot_fig8(summary: Summary) -> Figure:
             hi.append(ci[1] - r["mean"])
         if xs:
             ax.errorbar(xs, ms, yerr=[lo, hi], capsize=4, label=label, **style)
+    e_l = _row(summary, "tether", "e_l", 1)
+    if e_l is not None and e_l["mean"] is not None:
+        ax.axhline(e_l["mean"], color="tab:blue", linestyle="--", linewidth=1,
+                   label="final localization error $e_{l1}$ (6)")
+        if e_l["ci99"]:
+            ax.axhspan(*e_l["ci99"], color="tab:blue", alpha=0.12)
     ax.set_xlabel("corrective motion step")
     ax.set_ylabel("error [mm]")
     ax.set_xticks(steps)
@@ -145,7 +151,8 @@ def plot_fig16(summary: Summary) -> Figure:
 
 
 def _finish_per_configuration(ax: Any, summary: Summary, xlabel: bool = True) -> None:
-    ys = [r["mean"] for r in summary["rows"] if r["metric"].startswith("e_m") and r["mean"]]
+    ys = [r["mean"] for r in summary["rows"] if r["metric"] in ("e_m", "e_m_initial")
+          and r["configuration"] is not None and r["mean"]]
     if ys and max(ys) / max(min(ys), 1e-9) > 50:
         ax.set_yscale("log")
     else:
@@ -229,8 +236,8 @@ _EST_STYLE = {"paper": dict(marker="o", color="tab:red"), "joint": dict(marker="
 def _connected_note(ax: Any, summary: Summary, strategy: str) -> None:
     r = _row(summary, strategy, "connected")
     if r is not None and r["mean"] is not None:
-        ax.text(0.01, 0.01, f"chain connected in {r['mean']:.0%} of trials; solid: those only",
-                transform=ax.transAxes, va="bottom", fontsize=7)
+        ax.set_title(f"chain connected in {r['mean']:.0%} of trials; solid: those trials, "
+                     "dotted: all", fontsize=8)
 
 
 def plot_a1_length(summary: Summary) -> Figure:
@@ -272,11 +279,10 @@ def plot_a1_landmark(summary: Summary) -> Figure:
             ax.errorbar(x, m, yerr=yerr, capsize=3, marker="o", color=color, label=names[label])
             _crlb_line(ax, summary, f"crlb:{label}", _distances(summary, f"crlb:{label}"),
                        color=color, linestyle=":", alpha=0.8)
-            r = _row(summary, f"tether:{label}", "connected")
-            if r is not None and r["mean"] is not None and ax is axes[0][0]:
-                names[label] += f", {r['mean']:.0%} connected"
         delta = summary.get("delta", {}).get(est, {})
-        ax.set_title(f"{est} estimator (dotted: Cramér-Rao bound, RMS)\n"
+        r = _row(summary, "tether:L0", "connected")
+        share = "" if r is None or r["mean"] is None else f"; chains connected: {r['mean']:.0%}"
+        ax.set_title(f"{est} estimator (dotted: Cramér-Rao bound, RMS{share})\n"
                      + ", ".join(f"δ({k})={v:.4f}" for k, v in delta.items()), fontsize=8)
         ax.set_xlabel("distance of the sensor to the connectivity point [mm]")
         ax.grid(alpha=0.3)
@@ -298,8 +304,8 @@ def plot_a1_nodes(summary: Summary) -> Figure:
         ax.plot(x, m, linestyle=":", label=f"{est}, all trials (broken chains too)", **style)
     x, m, _ = _series(summary, "tether", "connected")
     if x:
-        ax.text(0.01, 0.01, "chain connected: " + ", ".join(f"{int(c)}: {v:.0%}" for c, v in
-                zip(x, m, strict=True)), transform=ax.transAxes, va="bottom", fontsize=6)
+        ax.set_title("chain connected (solid: those trials, dotted: all): " + ", ".join(
+            f"{int(c)}: {v:.0%}" for c, v in zip(x, m, strict=True)), fontsize=6)
     counts = sorted({r["configuration"] for r in summary["rows"] if r["strategy"] == "crlb"})
     _crlb_line(ax, summary, "crlb", {c: float(c) for c in counts}, color="k", linestyle="--",
                label="Cramér-Rao bound (RMS)")
