@@ -140,6 +140,7 @@ def experiment(
 
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
+    import tetherswarm.experiments.faults  # noqa: F401  (registers the "faults" study, issue 7)
     study = get_study(name)
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
     if replay is not None:
@@ -167,11 +168,17 @@ def experiment(
     result = run_study(
         study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
     )
+    if result.store_code != result.code and result.skipped:
+        typer.echo(
+            f"warning: {result.store} was created by code {result.store_code or '?'}, this is "
+            f"{result.code}; its {result.skipped} earlier trials were not recomputed",
+            err=True,
+        )
     _print_table(result.summary)
     path = write_summary(result.summary, out_dir)
     typer.echo(
         f"{result.computed} trials computed, {result.skipped} resumed from {result.store} "
-        f"({result.executor}, {result.seconds:.1f} s"
+        f"({result.executor}, code {result.code}, {result.seconds:.1f} s"
         + (f", {result.rate:.2f} trials/s" if result.computed else "")
         + f"); summary: {path}"
     )

@@ -175,7 +175,7 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
             mean, std, lo, hi = mean_ci(values, level)
             ci = None if lo is None else [lo, hi]
         else:
-            mean, std, ci = None, None, None  # type: ignore[assignment]
+            mean, std, ci = None, None, None
         out.append(
             {
                 "strategy": strategy,
@@ -284,7 +284,7 @@ def get_study(name: str, module: str | None = None) -> Study:
     if module is not None and name not in registry:
         importlib.import_module(module)
     try:
-        return registry[name]  # type: ignore[no-any-return]
+        return registry[name]
     except KeyError:
         known = ", ".join(sorted(registry))
         raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
@@ -301,6 +301,26 @@ def run_trial(
     s = get_study(study, settings.get("module"))
     ss = np.random.SeedSequence(int(settings["seed"]), spawn_key=tuple(int(k) for k in spawn_key))
     return list(s.trial(int(index), ss, settings))
+
+
+def code_version() -> str:
+    """Return the package version and, in a git checkout, ``git describe --always --dirty``."""
+    import subprocess
+
+    import tetherswarm
+
+    here = Path(tetherswarm.__file__).resolve().parent
+    try:
+        rev = subprocess.run(
+            ["git", "-C", str(here), "describe", "--always", "--dirty"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        ).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        rev = ""
+    return f"{tetherswarm.__version__}+{rev}" if rev else tetherswarm.__version__
 
 
 def fresh_generator(ss: np.random.SeedSequence) -> np.random.Generator:
@@ -330,6 +350,8 @@ class StudyRun:
     store: Path
     executor: str
     stored_rows: list[StoredRow] = field(default_factory=list)
+    code: str = ""
+    store_code: str = ""
 
     @property
     def rate(self) -> float:
@@ -428,7 +450,9 @@ def run_study(
     keys = spawn_keys(prepared.seed, prepared.runs)
     t0 = time.perf_counter()
     computed = 0
-    with Store.open(store, identity, prepared.runs) as db:
+    code = code_version()
+    with Store.open(store, identity, prepared.runs, code=code) as db:
+        store_code = str(db.meta.get("code", ""))
         done = db.finished()
         pending = [i for i in range(prepared.runs) if i not in done]
         if max_trials is not None:
@@ -484,6 +508,8 @@ def run_study(
         store=path,
         executor=description,
         stored_rows=rows,
+        code=code,
+        store_code=store_code,
     )
 
 

@@ -116,7 +116,13 @@ class Store:
 
     # --- opening -------------------------------------------------------------------------
     @classmethod
-    def open(cls, path: str | os.PathLike[str], identity: Mapping[str, Any], runs: int) -> Store:
+    def open(
+        cls,
+        path: str | os.PathLike[str],
+        identity: Mapping[str, Any],
+        runs: int,
+        code: str = "",
+    ) -> Store:
         """Create the store at ``path``, or resume it if it was made with the same identity.
 
         Parameters
@@ -130,6 +136,9 @@ class Store:
             study are the ``N``-run study).
         runs : int
             Runs requested now; the store remembers the largest.
+        code : str
+            Version of the code computing the trials, recorded when the store is created
+            (``meta["code"]``); not part of the identity: the caller compares it to warn.
 
         Raises
         ------
@@ -162,7 +171,7 @@ class Store:
             db.execute("BEGIN IMMEDIATE")
             db.executemany(
                 "INSERT INTO meta(key, value) VALUES (?, ?)",
-                [*wanted.items(), ("runs", str(runs))],
+                [*wanted.items(), ("runs", str(runs)), ("code", canonical_json(code))],
             )
             db.execute("COMMIT")
             return cls(p, db)
