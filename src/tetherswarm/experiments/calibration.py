@@ -37,7 +37,7 @@ from tetherswarm.experiments.monte_carlo import StudyOptions, mean_ci, open_exec
 from tetherswarm.models.motion import MotionNoise
 
 #: Target: the paper's open-loop p_m (Table I): sample mean, sample std, 99 % CI of the mean.
-PAPER_OPEN_LOOP = {"mean": 0.659, "std": 0.436, "ci99": (0.608, 0.709)}
+PAPER_OPEN_LOOP: dict[str, Any] = {"mean": 0.659, "std": 0.436, "ci99": (0.608, 0.709)}
 
 _DEG = math.pi / 180.0
 
@@ -133,7 +133,7 @@ def fit_family(
     runs: int,
     seed: int,
     scenario: Any,
-    target: float = PAPER_OPEN_LOOP["mean"],
+    target: float = 0.659,
     tolerance: float = 0.002,
     max_evaluations: int = 40,
 ) -> FamilyFit:

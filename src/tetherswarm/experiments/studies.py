@@ -85,7 +85,7 @@ def _prepare_scenario(name: str, default_estimators: Sequence[str] | None) -> An
         path = options.scenario if options.scenario is not None else builtin_scenario_path(name)
         scenario = load_scenario(path, (*STUDY_OVERRIDES.get(name, ()), *options.overrides))
         if options.estimator is None and default_estimators is None:
-            estimators = [scenario.controller.estimator]
+            estimators: list[str] = [str(scenario.controller.estimator)]
         else:
             estimators = _estimators(options, default_estimators or ESTIMATORS)
         runs = scenario.runs if options.runs is None else int(options.runs)
@@ -356,7 +356,7 @@ def _prepare_a1(kind: str) -> Any:
 
 def _rms(stored: list[StoredRow], strategy: str, configuration: Any, key: str) -> float | None:
     vals = [
-        r.metrics[key]
+        float(r.metrics[key] or 0.0)
         for r in stored
         if r.strategy == strategy and r.configuration == configuration and r.metrics.get(key)
         is not None
