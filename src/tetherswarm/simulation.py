@@ -140,18 +140,23 @@ class SimulatedSwarm:
         odometer = np.zeros(k)
         stopped = np.zeros(k, dtype=bool)
         fired = np.zeros(k, dtype=bool)
+        at = self.motion.trajectory(X0, turn, z)
+        any_guard = bool(guarded.any())
+        record = self._record or (commands.connectivity_point is not None and commands.chain)
         for step in range(1, n_steps + 1):
             tau = step / n_steps
             turn_progress = min(tau / TURN_FRACTION, 1.0)
             lin = max(0.0, (tau - TURN_FRACTION) / (1.0 - TURN_FRACTION))
             want = np.minimum(lin * target, limit)
             odometer = np.where(stopped, odometer, want)
-            self._X[m] = self.motion.realise(X0, turn, odometer, z, turn_progress)
-            if guarded.any():
-                newly = self._guards_fired(commands, guarded & ~stopped)
-                fired |= newly
-                stopped |= newly
-            if step % sample_every == 0 or step == n_steps:
+            self._X[m] = at(odometer, turn_progress)
+            if any_guard:
+                active = guarded & ~stopped
+                if active.any():
+                    newly = self._guards_fired(commands, active)
+                    fired |= newly
+                    stopped |= newly
+            if record and (step % sample_every == 0 or step == n_steps):
                 self._record_sample(commands)
         executed_distance = np.where(stopped, odometer, np.minimum(target, limit))
         # Contact only if the member reached the obstacle; a guard that fired while it stood
@@ -266,24 +271,25 @@ class SimulatedSwarm:
         if len(nodes) != len(chain):
             return False
         P = X[nodes, :2]
-        ok = np.zeros(len(nodes), dtype=bool)
-        d0 = np.hypot(*(P - p_L).T) <= r
-        vis0 = self._region.line_of_sight(np.broadcast_to(p_L, P.shape), P)
-        ok |= d0 & vis0
+        # Links to the connectivity point: in range, then in sight.
+        ok = np.hypot(*(P - p_L).T) <= r
+        if ok.any() and not self._region.is_empty:
+            idx = np.flatnonzero(ok)
+            ok[idx] = self._region.line_of_sight(np.broadcast_to(p_L, (len(idx), 2)), P[idx])
         if not ok[0]:
             return False
-        for j in range(1, len(nodes)):
-            if ok[j]:
-                continue
-            prev = np.flatnonzero(ok[:j])
-            if len(prev) == 0:
-                return False
-            near = np.hypot(*(P[prev] - P[j]).T) <= r
-            if near.any():
-                cand = prev[near]
-                vis = self._region.line_of_sight(P[cand], np.broadcast_to(P[j], (len(cand), 2)))
-                ok[j] = bool(vis.any())
-            if not ok[j]:
+        if not ok.all():
+            # Every other node needs a link to an earlier node. Checked in node order, the
+            # first node that has none ends the check, so all earlier nodes are linked: a
+            # node passes iff it has a link to any earlier node.
+            delta = P[:, None, :] - P[None, :, :]
+            near = np.hypot(delta[..., 0], delta[..., 1]) <= r  # near[i, j]: P[i] - P[j]
+            i, j = np.nonzero(np.triu(near, 1) & ~ok[None, :])  # i < j, j not linked yet
+            if len(i) and not self._region.is_empty:
+                vis = self._region.line_of_sight(P[i], P[j])
+                i, j = i[vis], j[vis]
+            ok[j] = True
+            if not ok.all():
                 return False
         robots = self._roster.robots[self._alive[self._roster.robots]]
         return self._reachable(P, X[robots, :2])
@@ -348,6 +354,8 @@ class SimulatedSwarm:
         if len(P_dst) == 0:
             return True
         r = self.sensing.sensing_range
+        if len(P_src) + len(P_dst) <= self._DENSE_REACH:
+            return self._reachable_dense(np.asarray(P_src, dtype=float), P_dst, r)
         few = 4
         reached = np.zeros(len(P_dst), dtype=bool)
         frontier = np.asarray(P_src, dtype=float)
@@ -377,6 +385,32 @@ class SimulatedSwarm:
             frontier = P_dst[open_idx[new]]
         return bool(reached.all())
 
+    #: Teams up to this size (nodes + robots) are searched over all pairs in one go.
+    _DENSE_REACH = 64
+
+    def _reachable_dense(self, P_src: FloatArray, P_dst: FloatArray, r: float) -> bool:
+        """:meth:`_reachable` for small teams: the pairs in range at once, sight per round."""
+        d_sd = P_src[:, None, :] - P_dst[None, :, :]
+        d_dd = P_dst[:, None, :] - P_dst[None, :, :]
+        near_sd = np.hypot(d_sd[..., 0], d_sd[..., 1]) <= r
+        near_dd = np.hypot(d_dd[..., 0], d_dd[..., 1]) <= r
+        sight = not self._region.is_empty
+        reached = np.zeros(len(P_dst), dtype=bool)
+        frontier, near = P_src, near_sd
+        while True:
+            f, u = np.nonzero(near & ~reached[None, :])
+            if sight and len(f):
+                vis = self._region.line_of_sight(frontier[f], P_dst[u])
+                u = u[vis]
+            new = np.unique(u)
+            if len(new) == 0:
+                break
+            reached[new] = True
+            if reached.all():
+                break
+            frontier, near = P_dst[new], near_dd[new]
+        return bool(reached.all())
+
     def _guards_fired(self, commands: Commands, active: NDArray[np.bool_]) -> NDArray[np.bool_]:
         fired = np.zeros(len(active), dtype=bool)
         idx = np.flatnonzero(active)
@@ -385,10 +419,14 @@ class SimulatedSwarm:
         who = commands.members[idx]
         ref = commands.guard_member[idx]  # type: ignore[index]
         thr = commands.guard_distance[idx]  # type: ignore[index]
-        d_true = np.hypot(*(self._X[who, :2] - self._X[ref, :2]).T)
-        d_meas, _ = self.sensing.sample(self._X[who], self._X[ref, :2], rng=self._guard_rng)
+        p_who, p_ref = self._X[who, :2], self._X[ref, :2]
+        delta = p_who - p_ref
+        d_true = np.hypot(delta[:, 0], delta[:, 1])
+        # The same draws (and values) as sensing.sample(X[who], X[ref]) would give.
+        d_meas = self.sensing.sample_distance(d_true, rng=self._guard_rng)
         seen = (d_true <= self.sensing.sensing_range) & self._alive[ref]
-        seen &= self._region.line_of_sight(self._X[who, :2], self._X[ref, :2])
+        if not self._region.is_empty:
+            seen &= self._region.line_of_sight(p_who, p_ref)
         fired[idx] = (d_meas >= thr) | ~seen
         return fired
 

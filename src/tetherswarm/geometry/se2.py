@@ -20,10 +20,13 @@ def wrap_angle(angle: ArrayLike) -> FloatArray:
     -1.5707963267948966
     """
     a = np.asarray(angle, dtype=float)
+    inside = (a >= -np.pi) & (a < np.pi)
+    if inside.all():  # the common case, on every hot path: nothing to wrap
+        return a.copy()[()]
     w = (a + np.pi) % (2.0 * np.pi) - np.pi
     # Angles already in range are returned unchanged (so wrapping is exactly idempotent), and
     # ``(a + pi) % 2pi`` rounds up to ``2pi`` for ``a`` just below ``-pi``: fold that to ``-pi``.
-    w = np.where((a >= -np.pi) & (a < np.pi), a, w)
+    w = np.where(inside, a, w)
     w = np.where(w >= np.pi, w - 2.0 * np.pi, w)
     return w[()]
 

@@ -98,3 +98,25 @@ class SensingModel:
             zd = np.where(out, zd * self.outlier_scale, zd)
             zb = np.where(out, zb * self.outlier_scale, zb)
         return np.maximum(d + sd * zd, 0.0), wrap_angle(b + sb * zb)
+
+    def sample_distance(self, d_true: ArrayLike, *, rng: np.random.Generator) -> FloatArray:
+        """Noisy distances of pairs at true distances ``d_true`` [mm] (inter-member noise).
+
+        Draws exactly what :meth:`sample` draws for the same pairs (its bearing noise too), so
+        ``sample_distance(d, rng=g)`` equals ``sample(X_GA, p_GB, rng=g)[0]`` for ``d`` the
+        true distances, and leaves ``g`` in the same state: for guards that read only the
+        distance at every instant of a move.
+
+        >>> X, p = np.array([[0.0, 0.0, 0.3]]), np.array([[3.0, 4.0]])
+        >>> a = SensingModel().sample(X, p, rng=np.random.default_rng(1))[0]
+        >>> b = SensingModel().sample_distance([5.0], rng=np.random.default_rng(1))
+        >>> bool(np.array_equal(a, b))
+        True
+        """
+        d = np.atleast_1d(np.asarray(d_true, dtype=float))
+        zd = rng.standard_normal(d.shape)
+        rng.standard_normal(d.shape)  # the bearing noise sample() draws
+        if self.outlier_fraction > 0.0:
+            out = rng.random(d.shape) < self.outlier_fraction
+            zd = np.where(out, zd * self.outlier_scale, zd)
+        return np.maximum(d + self.sigma_distance * zd, 0.0)
