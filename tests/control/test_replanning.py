@@ -230,7 +230,7 @@ def _kinds(log: RunLog) -> list[str]:
 #: Corridor: the corrected error at C3 with the unknown wall and re-planning stays within this
 #: factor of the error without the wall (medians over the seeds).
 CORRIDOR_FACTOR = 2.0
-CORRIDOR_SEEDS = range(5)
+CORRIDOR_SEEDS = range(8)
 
 
 def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None:
@@ -274,6 +274,7 @@ def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None
 
 def test_losing_a_sensor_mid_path_on_fig11_uses_a_feasible_re_plan() -> None:
     setup, plan = packaged("fig11")
+    n_c = len(setup.configurations) - 1
     roster = setup.roster
     lost = roster.sensor_member(2)  # S3
     assert any(2 in t.sensors for t in plan.tethers if t.configuration >= 4)
@@ -304,15 +305,15 @@ def test_losing_a_sensor_mid_path_on_fig11_uses_a_feasible_re_plan() -> None:
     new = rp.replans[0].plan
     # Feasible: every remaining tether holds the chain invariants with the sensors left.
     _check_chain(new, setup.world, set(range(roster.n_sensors)) - {2})
-    assert {t.configuration for t in new.tethers if t.kind == "final"} == set(range(4, 9))
+    assert {t.configuration for t in new.tethers if t.kind == "final"} == set(range(4, n_c + 1))
     # Used: C4..C8 ran on the re-plan's tethers, none with S3; all configurations completed.
-    for i in range(4, 9):
+    for i in range(4, n_c + 1):
         assert log.configuration(i).chain == tether_chain(new.final_tether(i), roster)
         assert lost not in log.configuration(i).chain
-    assert sorted(err) == list(range(1, 9))
-    # The five-node tethers (C5, C8 at sf 2) no longer fit four sensors.
+    assert sorted(err) == list(range(1, n_c + 1))
+    # The five-node tethers (C5, C8) at sf 2 no longer fit four sensors.
     assert rp.replans[0].remedy == "respaced"
-    print("fig11 with S3 lost at C4, corrected errors [mm]:",
+    print("Fig. 11 with S3 lost at C4, corrected errors [mm]:",
           {i: round(e, 1) for i, e in err.items()}, rp.replans[0].describe())  # fmt: skip
     assert max(err.values()) <= 0.25 * Z_MAX
 
@@ -350,7 +351,7 @@ def test_switch_failure_along_the_tether_is_recovered_by_sensor_correction() -> 
     assert rp is not None and not rp.searches and not rp.replans
 
 
-SWITCH_SEEDS = range(3)
+SWITCH_SEEDS = range(4)
 
 
 def test_switch_failure_out_of_everyones_range_is_recovered_by_the_search() -> None:
@@ -372,10 +373,11 @@ def test_switch_failure_out_of_everyones_range_is_recovered_by_the_search() -> N
         else:  # a clear failure event, and the plan redone without the stranded sensor
             assert _kinds(log)[_kinds(log).index("switch_failed") + 1] == "replan"
         assert sorted(err) == [1, 2, 3]
-        # Without re-planning the same failure stays unrecovered: no search.
-        wrap, made = _slip()
-        log0, _, _, _ = _run(setup, plan, seed, replanning=False, wrap=wrap)
-        ev0 = _switch_events(log0)
-        assert [(e.kind, e.recovered) for e in ev0] == [("failed_switch", False)]
     print(f"forced switch failures recovered by the search: {recovered}/{len(SWITCH_SEEDS)}")
     assert recovered >= len(SWITCH_SEEDS) - 1
+    # Without re-planning the same failure stays unrecovered: no search.
+    wrap, made = _slip()
+    log0, _, _, _ = _run(setup, plan, SWITCH_SEEDS[0], replanning=False, wrap=wrap)
+    assert len(made[0].fired) == 1
+    ev0 = _switch_events(log0)
+    assert [(e.kind, e.recovered) for e in ev0] == [("failed_switch", False)]

@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tetherswarm.cli import app
+from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
     builtin_scenario_names,
     builtin_scenario_path,
@@ -74,6 +75,19 @@ def result_table(result: RunResult) -> Table:
     return t
 
 
+def events_table(result: RunResult) -> Table:
+    """One row per event: when (configuration, stage), what, who, what was done, outcome."""
+    t = Table(title="events (paper IV.C)")
+    for name in ("C", "stage", "event", "members", "what was done", "outcome"):
+        t.add_column(name, no_wrap=name not in ("what was done",))
+    names = result.roster.name
+    for e in result.events:
+        outcome = "-" if e.recovered is None else ("recovered" if e.recovered else "NOT recovered")
+        t.add_row(f"C{e.configuration}", e.stage, e.kind,
+                  " ".join(names(m) for m in e.members) or "-", e.detail, outcome)  # fmt: skip
+    return t
+
+
 def write_outputs(result: RunResult, out: Path, *, animate: bool) -> list[Path]:
     """Write ``result.json``, ``final.png`` and (``animate``) ``run.gif`` into ``out``."""
     from tetherswarm.plotting.run import animate_run, plot_final, save_figure
@@ -111,25 +125,44 @@ def run(
         list[str] | None,
         typer.Option("--set", help="Override a scenario field, e.g. sensors.n_sensors=6."),
     ] = None,
+    replan: Annotated[
+        bool,
+        typer.Option(
+            "--replan/--no-replan",
+            help="Re-plan online on obstacles, lost sensors and failed switches (IV.C).",
+        ),
+    ] = True,
 ) -> None:
-    """Run one strategy on a scenario and score it against the simulator's truth."""
+    """Run one strategy on a scenario and score it against the simulator's truth.
+
+    A run that cannot continue writes everything done up to then, then exits with status 2.
+    """
     sc = load_scenario(resolve_scenario(scenario), overrides or ())
     setup = sc.setup()
-    result = run_scenario(
-        setup,
-        strategy=strategy.value,
-        estimator=estimator.value if estimator is not None else None,
-        seed=seed,
-        backend=backend.value,
-        record_frames=animate,
-    )
+    stopped: RunAborted | None = None
+    try:
+        result = run_scenario(
+            setup,
+            strategy=strategy.value,
+            estimator=estimator.value if estimator is not None else None,
+            seed=seed,
+            backend=backend.value,
+            record_frames=animate,
+            replanning=replan,
+        )
+    except RunAborted as exc:
+        if not isinstance(exc.partial, RunResult):
+            raise
+        stopped, result = exc, exc.partial
     console = Console()
     console.print(result_table(result))
     console.print(
         f"p_m (eq. 19) = {result.p_m:.4f}; sensors used: {result.sensors_used}; "
         f"events: {len(result.events)}; {result.timings['total']:.2f} s"
     )
-    for e in result.events:
-        console.print(f"  event C{e.configuration} {e.stage}: {e.kind} -- {e.detail}")
+    if result.events:
+        console.print(events_table(result))
     for path in write_outputs(result, out, animate=animate):
         console.print(f"wrote {path}")
+    if stopped is not None:
+        raise stopped

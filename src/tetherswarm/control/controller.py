@@ -26,6 +26,7 @@ from tetherswarm.control.interfaces import HOME, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.stages import Team, closed_loop, place_tether, tether_chain
+from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
@@ -38,6 +39,8 @@ FloatArray = NDArray[np.float64]
 REPLAN_EVENTS = frozenset({"failed_switch", "obstacle_revealed", "member_lost"})
 #: Re-plans accepted per configuration before the controller carries on with what it has.
 MAX_REPLANS_PER_CONFIGURATION = 3
+#: Event kinds that halt a placement at once when a re-planner will be consulted (IV.B).
+HALT_EVENTS = frozenset({"obstacle_revealed", "member_lost"})
 
 
 class Replanner(Protocol):
@@ -105,13 +108,15 @@ def _configuration(
     for t in indices:
         if plan.tethers[t].kind == "intermediate":
             place_tether(team, plan, t, configuration=i, stage="tether")
+            halted = team.halted
             new = _consult(team, replan)
-            if new is not None:
-                return new, False
+            if new is not None or halted:  # a halted placement restarts (on the same plan)
+                return new if new is not None else plan, False
     place_tether(team, plan, final[0], configuration=i, stage="initial", p_GR_goal=p_GR_des)
+    halted = team.halted
     new = _consult(team, replan)
-    if new is not None:
-        return new, False
+    if new is not None or halted:
+        return new if new is not None else plan, False
     tether = plan.tethers[final[0]]
     closed_loop(
         team, i, p_GR_des,
@@ -150,7 +155,9 @@ def run_tether_strategy(
         What the team knows at ``t = 0``; default ``Belief.exact(initial_poses(C_0))``.
     replan : Replanner, optional
         Consulted on failed switches, revealed obstacles and lost members (IV.C); without
-        it the events are only recorded.
+        it the events are only recorded. With it, a revealed obstacle or a lost member halts
+        the tether placement under way (:data:`HALT_EVENTS`) before the re-planner is
+        consulted. :class:`tetherswarm.control.replanning.TetherReplanner` is the paper's.
     face_first : bool
         Robots that must turn more than ``PRE_TURN_MIN`` for their initial motion turn in
         place first and the team is re-localized before they drive (the turn error of the
@@ -160,6 +167,11 @@ def run_tether_strategy(
     Returns
     -------
     RunLog
+
+    Raises
+    ------
+    RunAborted
+        The re-planner found no way on; ``exc.partial`` is the :class:`RunLog` so far.
     """
     params = params if params is not None else ControllerParams()
     roster = io.roster
@@ -178,17 +190,26 @@ def run_tether_strategy(
                 face_first=face_first)  # fmt: skip
     i = 1
     replans = 0
-    while i < len(configurations):
-        allowed = replan if replans < MAX_REPLANS_PER_CONFIGURATION else None
-        new, done = _configuration(team, plan, configurations, i, allowed)
-        if new is not None:
-            plan = new
-            team.world = new.world
-        if done:
-            i += 1
-            replans = 0
-        else:
-            replans += 1
+    try:
+        while i < len(configurations):
+            allowed = replan if replans < MAX_REPLANS_PER_CONFIGURATION else None
+            team.halt_on = HALT_EVENTS if allowed is not None else frozenset()
+            new, done = _configuration(team, plan, configurations, i, allowed)
+            if new is not None:
+                plan = new
+                team.world = new.world
+            if done:
+                i += 1
+                replans = 0
+            else:
+                replans += 1
+    except RunAborted as exc:
+        # The run cannot continue (IV.C): keep what was done for the caller to write.
+        log.sensors_used = len(team.served)
+        log.belief = team.belief
+        if exc.partial is None:
+            exc.partial = log
+        raise
     log.sensors_used = len(team.served)
     log.belief = team.belief
     return log

@@ -554,7 +554,7 @@ class TetherReplanner:
                 team.record(Event("no_replan", event.configuration, event.stage, event.members,
                                   "a swarm robot stopped responding: the tethers do not "
                                   "depend on it, the plan is kept"))  # fmt: skip
-                return None
+                return None  # the controller restarts the halted placement on the same plan
         if event.kind in ("member_lost", "obstacle_revealed"):
             return self._replan(event, team, why=event.kind)
         return None
@@ -601,7 +601,12 @@ class TetherReplanner:
         self._switch_failures[cp] = self._switch_failures.get(cp, 0) + 1
         if self._switch_failures[cp] >= 2:
             self.excluded.add(cp)
-        return self._replan(event, team, why="failed_switch")
+        new = self._replan(event, team, why="failed_switch", fatal=False)
+        if new is None:
+            # No plan without it: the sensor is not lost, only unlocated; keep the plan.
+            self.stranded.discard(member)
+            self.excluded.discard(cp)
+        return new
 
     def _intermediate(self, i: int) -> Tether | None:
         for t in self.plan.tether_indices(i):
@@ -610,7 +615,8 @@ class TetherReplanner:
         return None
 
     # --- re-planning -----------------------------------------------------------------------
-    def _replan(self, event: Event, team: Team, *, why: str) -> Plan | None:
+    def _replan(self, event: Event, team: Team, *, why: str, fatal: bool = True) -> Plan | None:
+        """Re-plan from the team's state; on no remedy abort the run (``fatal``) or keep it."""
         roster = team.roster
         configs = list(self.plan.configurations)
         n_c = len(configs) - 1
@@ -648,8 +654,11 @@ class TetherReplanner:
                 f"configuration C{i}: re-planning after {why.replace('_', ' ')} failed: "
                 f"{len(alive)} usable sensor(s); {exc}"
             )
-            team.record(Event("replan_failed", i, event.stage, event.members, message,
+            detail = message if fatal else message + "; the current plan is kept"
+            team.record(Event("replan_failed", i, event.stage, event.members, detail,
                               recovered=False))  # fmt: skip
+            if not fatal:
+                return None
             raise RunAborted(message) from exc
         self.plan = result.plan
         self.replans.append(result)

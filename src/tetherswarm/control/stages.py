@@ -118,6 +118,15 @@ class Team:
     #: Robots turn toward their goal and are re-localized before the straight leg of their
     #: initial motion (:func:`face_goals`); False: the paper's open-loop initial motion.
     face_first: bool = True
+    #: Event kinds that halt a tether placement at once (IV.B: "motion execution is halted
+    #: and swarm-motion re-planning is invoked"); set by the controller when it has a
+    #: re-planner to consult, empty otherwise (the placement then carries on).
+    halt_on: frozenset[str] = frozenset()
+
+    @property
+    def halted(self) -> bool:
+        """Whether a pending event asks to stop the current placement and re-plan."""
+        return any(e.kind in self.halt_on for e in self.pending)
 
     @property
     def roster(self) -> Roster:
@@ -396,6 +405,8 @@ def _ride_and_drop(
     dropped: set[int] = set()
     fired_total = 0
     for r in range(n_rounds):
+        if team.halted:
+            break
         goals: dict[int, FloatArray] = {}
         for s, leg in legs.items():
             j = r - (n_rounds - (len(leg) - 1))
@@ -438,6 +449,8 @@ def _convoy(
     n_rounds = max(1, int(np.ceil(max(length.values(), default=0.0) / max_step - 1e-9)))
     fired_total = 0
     for r in range(1, n_rounds + 1):
+        if team.halted:
+            break
         if r > 1:
             team.localize()
         goals = {
@@ -512,7 +525,7 @@ def place_tether(
         fired += _ride_and_drop(team, legs, predecessor=predecessor, robot_goals=p_GR_goal,
                                 tags=tags, spacing=spacing, feedback=feedback)  # fmt: skip
     record = PlacementRecord(configuration, tether.kind, cp, chain, guarded=fired)
-    if feedback:
+    if feedback and not team.halted:
         correct_sensors(team, tether, record, stage=stage, spacing=spacing,
                         switching=tether.kind == "intermediate")  # fmt: skip
     team.checkpoint(

@@ -23,6 +23,8 @@ from tetherswarm.control.baselines import run_open_loop, run_static, static_drop
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
 from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
+from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
+from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.metrics import (
     localization_error,
     mean_travel,
@@ -159,8 +161,8 @@ class RunResult:
     configurations : tuple of ConfigurationResult
     sensors_used : int
     events : tuple of Event
-    faults : tuple of (int, str)
-        Faults injected by the experiment layer: (configuration, member name).
+    faults : tuple of (int, str, str)
+        Faults injected by the experiment layer: (configuration, member name, kind).
     timings : dict of str to float
         Wall-clock seconds: ``planning``, ``simulation``, ``sensing``, ``localization``,
         ``total``.
@@ -172,6 +174,11 @@ class RunResult:
     roster : Roster
     frames : list
         ``sim.log.frames`` when frames were recorded (not serialized).
+    aborted : str or None
+        Why the run stopped early (:class:`~tetherswarm.errors.RunAborted`); its
+        configurations are those completed before.
+    replans : tuple of Replan
+        The re-plans the controller used (IV.C), in order.
     """
 
     scenario: str
@@ -183,13 +190,15 @@ class RunResult:
     configurations: tuple[ConfigurationResult, ...]
     sensors_used: int
     events: tuple[Event, ...]
-    faults: tuple[tuple[int, str], ...]
+    faults: tuple[tuple[int, str, str], ...]
     timings: Mapping[str, float]
     plan: Plan | None
     log: RunLog
     world: World
     roster: Roster
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
+    aborted: str | None = None
+    replans: tuple[Replan, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``result.json`` content (all but ``timings`` is reproducible)."""
@@ -201,15 +210,27 @@ class RunResult:
             "seed": self.seed,
             "estimator": self.estimator,
             "backend": self.backend,
-            "p_m": self.p_m,
+            "p_m": self.p_m if np.isfinite(self.p_m) else None,
+            "aborted": self.aborted,
             "sensors_used": self.sensors_used,
             "n_robots": self.roster.n_robots,
             "n_sensors": self.roster.n_sensors,
             "configurations": [c.to_dict() for c in self.configurations],
             "events": [e.to_dict() for e in self.events],
-            "faults": [{"configuration": i, "member": m} for i, m in self.faults],
+            "faults": [
+                {"configuration": i, "member": m, "kind": k} for i, m, k in self.faults
+            ],
             "timings": dict(self.timings),
             "plan": plan_to_dict(self.plan) if self.plan is not None else None,
+            "replans": [
+                {
+                    "remedy": r.remedy,
+                    "safety_factor": r.safety_factor,
+                    "summary": r.describe(),
+                    "plan": plan_to_dict(r.plan),
+                }
+                for r in self.replans
+            ],
         }
 
 
@@ -290,6 +311,8 @@ def run_scenario(
     backend: str = "sim",
     record_frames: bool = False,
     plan: Plan | None = None,
+    replanning: bool = True,
+    replan_params: ReplanParams | None = None,
 ) -> RunResult:
     """Run one strategy on ``setup`` and score it against the truth.
 
@@ -309,11 +332,23 @@ def run_scenario(
         Keep the true poses at every motion sample (animations).
     plan : Plan, optional
         A plan to execute instead of planning (tether strategy).
+    replanning : bool
+        Re-plan online (paper IV.C, :class:`~tetherswarm.control.replanning.TetherReplanner`)
+        on revealed obstacles, lost sensors and failed connectivity switches (tether
+        strategy). False: the events are only recorded (the baseline of the ``faults`` study).
+    replan_params : ReplanParams, optional
+
+    Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
+    random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
+    ``switch_failure`` through :class:`~tetherswarm.experiments.faults.SwitchFailure`.
 
     Raises
     ------
     InfeasibleError
         The tether planner found no feasible plan.
+    RunAborted
+        The run could not continue; ``exc.partial`` is the :class:`RunResult` of what was
+        done (the configurations completed before, all events).
     ValueError
         Unknown strategy, estimator or backend.
     """
@@ -363,6 +398,17 @@ def run_scenario(
     if scheduled or setup.faults.sensor_failure_rate > 0.0:
         injector = _FaultInjector(sim, scheduled, setup.faults.sensor_failure_rate, fault_rng)
         io = injector
+    slips: list[Any] = []
+    if strategy == "tether" and plan is not None:
+        from tetherswarm.experiments.faults import SwitchFailure
+
+        for ev in setup.events:
+            k = int(ev.member[1:]) - 1
+            if ev.kind == "switch_failure" and 0 <= k < roster.n_sensors:
+                slip = SwitchFailure(io, sim, plan, configuration=ev.configuration,
+                                     member=roster.sensor_member(k))  # fmt: skip
+                slips.append(slip)
+                io = slip
 
     robots = roster.robots
     scores: dict[int, _Score] = {}
@@ -390,10 +436,19 @@ def run_scenario(
         s.X_final = X
 
     t0 = time.perf_counter()
+    replanner: TetherReplanner | None = None
+    aborted: RunAborted | None = None
     if strategy == "tether":
         assert plan is not None
-        log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
-                                  params=controller, on_checkpoint=on_checkpoint)  # fmt: skip
+        if replanning:
+            replanner = TetherReplanner(plan, replan_params or ReplanParams())
+        try:
+            log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
+                                      params=controller, on_checkpoint=on_checkpoint,
+                                      replan=replanner)  # fmt: skip
+        except RunAborted as exc:
+            aborted = exc
+            log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
     elif strategy == "open-loop":
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
     else:
@@ -406,6 +461,8 @@ def run_scenario(
     X_prev = X0
     e_final, travel = [], []
     for i in range(1, len(configurations)):
+        if aborted is not None and (i not in scores or scores[i].X_final is None):
+            break  # C_i was not completed
         s = scores[i]
         assert s.X_final is not None and s.p_GR_est is not None
         rec = log.configuration(i)
@@ -444,21 +501,29 @@ def run_scenario(
         X_prev = s.X_final
     timings = {"planning": t_plan, **log.timings, "run": t_run,
                "total": time.perf_counter() - t_start}  # fmt: skip
-    return RunResult(
+    faults = [(i, name, "sensor_failure") for i, name in (injector.injected if injector else [])]
+    faults += [(i, name, "switch_failure") for w in slips for i, name, _ in w.fired]
+    result = RunResult(
         scenario=setup.name,
         strategy=strategy,
         seed=seed,
         estimator=None if strategy == "open-loop" else controller.localizer.method,
         backend=backend,
-        p_m=motion_performance(e_final, travel),
+        p_m=motion_performance(e_final, travel) if e_final else float("nan"),
         configurations=tuple(results),
         sensors_used=log.sensors_used,
         events=tuple(log.events),
-        faults=tuple(injector.injected) if injector is not None else (),
+        faults=tuple(sorted(faults)),
         timings=timings,
         plan=plan,
         log=log,
         world=setup.world,
         roster=roster,
         frames=list(sim.log.frames) if record_frames else [],
+        aborted=str(aborted) if aborted is not None else None,
+        replans=tuple(replanner.replans) if replanner is not None else (),
     )
+    if aborted is not None:
+        aborted.partial = result
+        raise aborted
+    return result
