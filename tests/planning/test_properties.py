@@ -81,7 +81,12 @@ def _check_tether(h, world: World, params: PlannerParams, p_GC: np.ndarray) -> N
     assert np.all(np.hypot(*(nodes - prev).T) <= params.sensing_range * (1 + 1e-9))
     assert region.line_of_sight(prev, nodes).all()
     assert not region.contains_interior(nodes).any()
-    assert len(nodes) == max(1, math.ceil((h.length - LENGTH_TOLERANCE) / spacing))
+    n13 = max(1, math.ceil((h.length - LENGTH_TOLERANCE) / spacing))
+    if len(h.path) == 2:
+        assert len(nodes) == n13  # eq. (13) exactly on a straight tether
+    else:
+        # Bent tethers: eq. (13), plus at most one node per corner the chain must honour.
+        assert n13 <= len(nodes) <= n13 + len(h.path) - 2
 
 
 @SETTINGS

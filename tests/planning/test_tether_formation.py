@@ -9,10 +9,12 @@ import pytest
 
 from tetherswarm.geometry.shortest_path import VisibilityGraph
 from tetherswarm.planning.tether_formation import (
+    check_chain,
     default_delta,
     delta_table,
     form_tether,
     n_tether_nodes,
+    place_nodes,
 )
 from tetherswarm.planning.types import PlannerParams
 from tetherswarm.world import Landmark, Obstacle, World
@@ -63,24 +65,32 @@ def test_straight_tether_follows_eqs_11_to_14() -> None:
     assert c.length == pytest.approx(length) and c.cost == pytest.approx(2.0 * length)  # eq. (10)
 
 
-def test_a_tether_whose_chord_cuts_an_obstacle_corner_is_infeasible() -> None:
-    # A thin wall: the path wraps its tip, and the chord between the nodes on either side
-    # of the tip passes through the wall.
+def test_a_tether_around_an_obstacle_corner_puts_a_node_on_the_corner() -> None:
+    # A thin wall: the path wraps its tip, and the chord between eq. (11)'s nodes on either
+    # side of the tip passes through the wall; the corner itself becomes a node instead.
     wall = Obstacle(np.array([[100.0, -300.0], [104.0, -300.0], [104.0, 20.0], [100.0, 20.0]]))
     world = World.create((-400, -400, 400, 400), obstacles=(wall,))
     params = PlannerParams(clearance=5.0)
     graph = VisibilityGraph(world, clearance=params.clearance)
+    region = world.region(known_only=True)
+    path, length = graph.path(np.zeros(2), np.array([200.0, -100.0]))
+    n13 = n_tether_nodes(length, params.sensing_range, params.safety_factor)
+    assert "out of sight" in check_chain(
+        np.zeros(2), place_nodes(path, params.spacing, n13), region, params.sensing_range
+    )
     c = form_tether(
         "L0",
         np.zeros(2),
         np.array([200.0, -100.0]),
         path_function=graph.path,
-        region=world.region(known_only=True),
+        region=region,
         params=params,
         delta=1.0,
     )
-    assert not c.geometric_ok
-    assert "out of sight of its predecessor" in c.problem
+    assert c.geometric_ok, c.problem
+    corners = path[1:-1]
+    assert any(np.allclose(node, corner) for node in c.p_GN for corner in corners)
+    assert n13 <= c.n_nodes <= n13 + len(corners)
 
 
 def test_default_delta_orders_home_base_below_landmarks_by_variance() -> None:
