@@ -227,10 +227,12 @@ def _kinds(log: RunLog) -> list[str]:
     return [e.kind for e in log.events if e.kind != "contact"]
 
 
-#: Corridor: the corrected error at C3 with the unknown wall and re-planning stays within this
-#: factor of the error without the wall (medians over the seeds).
+#: Corridor: behind the unknown wall (C3..C5) the corrected error with re-planning stays within
+#: this factor of the error the same runs have without the wall (medians over the seeds of
+#: each run's mean over C3..C5).
 CORRIDOR_FACTOR = 2.0
 CORRIDOR_SEEDS = range(8)
+BEHIND = (3, 4, 5)
 
 
 def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None:
@@ -238,16 +240,17 @@ def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None
     world = setup.world
     fin = [k for k, o in enumerate(world.obstacles) if not o.known]
     assert len(fin) == 1
-    # The plan (on the map) runs the C3 tether straight through the unknown fin.
+    true_region = world.region(known_only=False)
+    # The plan (on the map) runs the C3 and C4 tethers straight through the unknown fin.
     fin_region = Region([world.obstacles[fin[0]].vertices])
-    t3 = plan.final_tether(3)
-    pts = np.vstack([t3.p_GL, t3.p_GN])
-    assert not fin_region.line_of_sight(pts[:-1], pts[1:]).all()
+    for i in (3, 4):
+        t = plan.final_tether(i)
+        pts = np.vstack([t.p_GL, t.p_GN])
+        assert not fin_region.line_of_sight(pts[:-1], pts[1:]).all()
     kept = tuple(o for k, o in enumerate(world.obstacles) if k not in fin)
-    no_wall_world = World(world.bounds, world.landmarks, kept)
-    no_wall = dataclasses.replace(setup, world=no_wall_world)
+    no_wall = dataclasses.replace(setup, world=World(world.bounds, world.landmarks, kept))
 
-    with_wall, without_wall = [], []
+    errors: dict[str, list[float]] = {"re-planning": [], "no re-planning": [], "no wall": []}
     for seed in CORRIDOR_SEEDS:
         log, err, rp, _sim = _run(setup, plan, seed, replanning=True)
         kinds = _kinds(log)
@@ -255,21 +258,28 @@ def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None
         k = kinds.index("obstacle_revealed")
         assert kinds[k + 1 : k + 3] == ["replan", "replanned"]
         assert rp is not None and rp.replans
-        new3 = rp.plan.final_tether(3)
-        pts = np.vstack([new3.p_GL, new3.p_GN])
-        # The re-planned tether goes round the fin: every link in sight in the true world.
-        assert world.region(known_only=False).line_of_sight(pts[:-1], pts[1:]).all()
-        assert new3.length > t3.length
-        # ... and it is the tether the controller used at C3.
-        assert log.configuration(3).chain == tether_chain(new3, setup.roster)
-        with_wall.append(err[3])
+        for i in BEHIND:
+            new = rp.plan.final_tether(i)
+            pts = np.vstack([new.p_GL, new.p_GN])
+            # The re-planned tethers go round the fin: every link in sight in the true world,
+            assert true_region.line_of_sight(pts[:-1], pts[1:]).all()
+            # ... and they are the tethers the controller used.
+            assert log.configuration(i).chain == tether_chain(new, setup.roster)
+        assert rp.plan.final_tether(3).length > plan.final_tether(3).length
+        errors["re-planning"].append(float(np.mean([err[i] for i in BEHIND])))
+        log1, err1, _, _ = _run(setup, plan, seed, replanning=False)
+        assert "obstacle_revealed" in _kinds(log1) and "replan" not in _kinds(log1)
+        errors["no re-planning"].append(float(np.mean([err1[i] for i in BEHIND])))
         log0, err0, _, _ = _run(no_wall, plan, seed, replanning=True)
         assert "obstacle_revealed" not in _kinds(log0)
-        without_wall.append(err0[3])
-    ratio = float(np.median(with_wall) / np.median(without_wall))
-    print(f"corridor C3 corrected error: with wall + re-planning median {np.median(with_wall):.1f}"
-          f" mm, without wall {np.median(without_wall):.1f} mm, ratio {ratio:.2f}")  # fmt: skip
+        errors["no wall"].append(float(np.mean([err0[i] for i in BEHIND])))
+    med = {k: float(np.median(v)) for k, v in errors.items()}
+    ratio = med["re-planning"] / med["no wall"]
+    print("corridor, corrected error behind the wall (median of the C3..C5 means) [mm]: "
+          + ", ".join(f"{k} {v:.1f}" for k, v in med.items()) + f"; ratio {ratio:.2f}")  # fmt: skip
     assert ratio <= CORRIDOR_FACTOR
+    # Without re-planning the swarm works on cut tethers, and its error is larger.
+    assert med["no re-planning"] > med["re-planning"]
 
 
 def test_losing_a_sensor_mid_path_on_fig11_uses_a_feasible_re_plan() -> None:

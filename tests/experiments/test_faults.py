@@ -233,10 +233,11 @@ def test_a_run_that_cannot_continue_writes_what_was_done_and_exits_2(
         "events:\n  - {kind: sensor_failure, configuration: 4, member: S3}",
         "events:\n"
         + "".join(
-            f"  - {{kind: sensor_failure, configuration: 2, member: S{k}}}\n" for k in (1, 2, 3, 4)
+            f"  - {{kind: sensor_failure, configuration: 2, member: S{k}}}\n"
+            for k in (1, 2, 3, 4, 5)
         ),
     ).replace("sensor_failure_rate: 0.01", "sensor_failure_rate: 0.0")
-    assert "configuration: 2, member: S4" in text
+    assert "configuration: 2, member: S5" in text
     path = tmp_path / "four_lost.yaml"
     path.write_text(text)
     out = tmp_path / "out"
@@ -250,7 +251,7 @@ def test_a_run_that_cannot_continue_writes_what_was_done_and_exits_2(
     assert [c["index"] for c in result["configurations"]] == [1]  # C1 done, C2 not
     kinds = [e["kind"] for e in result["events"]]
     assert kinds[0] == "member_lost" and kinds[-1] == "replan_failed"
-    assert {f["member"] for f in result["faults"]} == {"S1", "S2", "S3", "S4"}
+    assert {f["member"] for f in result["faults"]} == {"S1", "S2", "S3", "S4", "S5"}
     # Without re-planning the same run carries on to the end on its broken tethers.
     out2 = tmp_path / "out2"
     assert main(["run", str(path), "--out", str(out2), "--set", SHORT_PATH, "--no-replan"]) == 0

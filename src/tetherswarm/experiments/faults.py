@@ -215,36 +215,31 @@ def _count(events: Sequence[Any], kind: str, recovered: bool | None = None) -> f
 
 
 def score_rows(label: str, result: Any, *, success_error: float) -> list[Row]:
-    """Per-configuration and per-run rows of one run (or of the error that stopped it)."""
-    from tetherswarm.errors import RunAborted
+    """Per-configuration and per-run rows of one run (or of the error that stopped it).
 
+    Per configuration: the corrected error ``e_m`` (eq. 17). Per run: ``success`` (reached
+    the last configuration with every corrected error at most ``success_error``),
+    ``aborted`` (:class:`~tetherswarm.errors.RunAborted`, or no plan at all), ``e_m_mean``
+    and ``e_m_last`` of the completed configurations, the faults injected and the event
+    counts (re-plans, failed switches and how they were recovered).
+    """
     if isinstance(result, Exception):
         partial = getattr(result, "partial", None)
-        aborted = isinstance(result, RunAborted)
-        run: dict[str, float | None] = {
-            "success": 0.0,
-            "aborted": 1.0 if aborted else 0.0,
-            "infeasible": 0.0 if aborted else 1.0,
-        }
+        run: dict[str, float | None] = {"success": 0.0, "aborted": 1.0}
         rows = []
         if partial is not None and hasattr(partial, "configurations"):
             rows = [Row(label, c.index, {"e_m": c.e_m_final}) for c in partial.configurations]
+            run["faults_injected"] = float(len(partial.faults))
             run.update(_event_metrics(partial.events))
         return [*rows, Row(label, None, run)]
-    rows = [
-        Row(label, c.index, {"e_m": c.e_m_final, "e_l": c.e_l,
-                             "tether_connected": _flag(c.tether_connected)})
-        for c in result.configurations
-    ]  # fmt: skip
+    rows = [Row(label, c.index, {"e_m": c.e_m_final}) for c in result.configurations]
     errors = [c.e_m_final for c in result.configurations]
     ok = bool(errors) and max(errors) <= success_error
     run = {
         "success": float(ok),
         "aborted": 0.0,
-        "infeasible": 0.0,
         "e_m_mean": float(np.mean(errors)) if errors else None,
         "e_m_last": errors[-1] if errors else None,
-        "p_m": result.p_m,
         "faults_injected": float(len(result.faults)),
         **_event_metrics(result.events),
     }
@@ -254,17 +249,11 @@ def score_rows(label: str, result: Any, *, success_error: float) -> list[Row]:
 def _event_metrics(events: Sequence[Any]) -> dict[str, float | None]:
     return {
         "replans": _count(events, "replan"),
-        "obstacles_revealed": _count(events, "obstacle_revealed"),
-        "members_lost": _count(events, "member_lost"),
         "failed_switches": _count(events, "failed_switch"),
         "switch_recovered_by_correction": _count(events, "failed_switch", True),
         "switch_recovered_by_search": _count(events, "landmark_search", True),
         "switch_failed": _count(events, "switch_failed"),
     }
-
-
-def _flag(value: bool | None) -> float | None:
-    return None if value is None else float(value)
 
 
 def trial_faults(index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]) -> list[Row]:
@@ -326,6 +315,7 @@ def _extras(
         if r["metric"] in (
             "success",
             "e_m_mean",
+            "e_m_last",
             "aborted",
             "replans",
             "switch_recovered_by_correction",

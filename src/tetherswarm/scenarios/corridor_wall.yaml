@@ -2,16 +2,17 @@
 # base, 800 mm wide (walls at y = +/-400 .. 500), with a wall the map does not show -- a fin
 # hanging from the upper corridor wall down to y = 0 at x = 300..330.
 #
-# The swarm goes down the corridor below the fin (C1, C2 at y = -220), then turns up behind it
-# (C3 at y = +180). Its robots stand within 75 mm of the centroid, so their straight moves pass
-# the fin with over 100 mm to spare (the calibrated motion noise still makes a large turn err
-# by tens of degrees now and then). The straight tether from the home base L0 to C3 passes
-# through the fin. Planned on the map alone, the sensors move to that tether at C3; the fin
-# cuts a link (or a sensor touches it), the robots report it, the controller halts, adds the
-# fin to its map and re-plans: the new tether to C3 goes round the fin's lower end, one node
-# longer, so it needs the sensor the first plan left unused (remedy (ii), a redundant sensor).
+# The swarm goes down the corridor below the fin (C1, C2 at y = -220), turns up behind it (C3,
+# C4), and comes back below it (C5). Its robots stand within 75 mm of the centroid, so their
+# straight moves pass the fin with over 100 mm to spare (the calibrated motion noise still makes
+# a large turn err by tens of degrees now and then). The straight tethers from the home base L0
+# to C3 and C4 pass through the fin. Planned on the map alone, the sensors move to the C3 tether;
+# the fin cuts a link (or a sensor touches it), the robots report it, the controller halts, adds
+# the fin to its map and re-plans C3..C5 from where the team is: the new tethers go round the
+# fin's lower end (remedy (i), new tethers: C3 needs 7 nodes instead of 6, C4 still 8, and the
+# eight sensors suffice). Without re-planning the swarm works on cut tethers at C3 and C4.
 name: corridor_wall
-description: Corridor with an unknown wall cutting the straight tether to C3 (re-planning).
+description: Corridor with an unknown wall cutting the straight tethers to C3, C4 (re-planning).
 seed: 7
 runs: 50
 
@@ -31,6 +32,8 @@ path:
     - centroid: [250, -220]     # C_1
     - centroid: [520, -220]     # C_2
     - centroid: [560, 180]      # C_3: behind the fin
+    - centroid: [720, 200]      # C_4: behind the fin
+    - centroid: [760, -120]     # C_5: below it again
 
 sensors:
   n_sensors: 8

@@ -1,14 +1,17 @@
-# Lost sensors (paper III.C, IV.C) on the Fig. 11 set-up: 8 configurations away from the home
-# base, 2 landmarks, 5 mobile sensors, nodes 100 mm apart (sf = 2).
+# Lost sensors (paper III.C, IV.C) on the Fig. 11 set-up (8 configurations away from the home
+# base, 2 landmarks, nodes 100 mm apart at sf = 2) with one sensor more than the paper's five
+# (the plan brings the sixth in at the switch to L2).
 #
 # S3 stops responding while the swarm serves C4 (the controller learns of it only when S3
 # does not respond to a command), and every live sensor fails with probability 1 % in every
-# configuration (drawn from the trial's own stream). With four sensors the 5-node tethers of
-# the plan (C5, C8) no longer exist at sf = 2, so the re-planner first tries new tethers with
-# the remaining sensors, then re-spaces them (a smaller safety factor, wider spacing); the
-# planner switches connectivity points where that is what makes the plan feasible.
+# configuration (drawn from the trial's own stream). With five sensors left the re-planner
+# forms new tethers for C4..C8 (remedy (i)); after a second loss the 5-node tethers of C5 and
+# C8 no longer fit, and it re-spaces the remaining four along the tethers (remedy (iii): a
+# smaller safety factor, wider spacing). The planner switches connectivity points wherever that
+# is what makes the plan feasible; with three sensors left nothing is (the switch from L1 to
+# L2 needs four nodes even at sf 1.25) and the run ends with a clear message.
 name: sensor_loss
-description: Fig. 11 set-up; S3 fails at C4, and 1 % per sensor and configuration at random.
+description: Fig. 11 set-up, 6 sensors; S3 fails at C4, and 1 % per sensor and configuration.
 seed: 11
 runs: 50
 
@@ -34,7 +37,7 @@ path:
     - centroid: [1760, 0]     # C_8
 
 sensors:
-  n_sensors: 5
+  n_sensors: 6
 
 controller:
   max_error: 1.0
