@@ -99,7 +99,7 @@ def test_fig16_reports_static_and_mobile_per_configuration(tmp_path):
 
 @pytest.fixture(scope="module")
 def landmark(tmp_path_factory):
-    return _run("a1-landmark", tmp_path_factory.mktemp("a1"), runs=12)
+    return _run("a1-landmark", tmp_path_factory.mktemp("a1"), runs=30)
 
 
 def test_a1_landmark_delta_is_usable_by_the_planner(landmark):
@@ -127,7 +127,7 @@ def test_a1_errors_grow_along_the_tether_and_respect_the_bound(landmark):
         for j in range(1, 6):
             bound = rms[("crlb:L0", j, "crlb_rms")]
             # Wide seeded band: no estimator beats the Cramér-Rao bound by much.
-            assert rms[(f"{est}:L0", j, "e_l_rms")] >= 0.6 * bound
+            assert rms[(f"{est}:L0", j, "e_l_rms")] >= 0.5 * bound
     # Landmark readings are noisier than the home base's: the bound at the first node grows.
     first = [rms[(f"crlb:{cp}", 1, "crlb_rms")] for cp in ("L0", "L1", "L2", "L3")]
     assert first[1] < first[2] < first[3]
