@@ -201,9 +201,12 @@ def _run(
     sim = make_sim(setup, seed)
     io = sim if wrap is None else wrap(sim, plan)
     err: dict[int, float] = {}
+    held: dict[int, bool] = {}
     robots = setup.roster.robots
 
     def on_checkpoint(cp: Any) -> None:
+        if cp.stage == "tether" and cp.tether_kind == "final" and cp.chain:
+            held[cp.configuration] = bool(sim.chain_holds(cp.chain, cp.connectivity_point))
         if cp.stage in ("initial", "correction"):
             X = sim.truth_X_GM()
             err[cp.configuration] = motion_error(
@@ -220,6 +223,7 @@ def _run(
         on_checkpoint=on_checkpoint,
         replan=rp,
     )
+    sim.held = held  # the chain condition (truth) at the end of each final placement
     return log, err, rp, sim
 
 
@@ -251,8 +255,9 @@ def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None
     no_wall = dataclasses.replace(setup, world=World(world.bounds, world.landmarks, kept))
 
     errors: dict[str, list[float]] = {"re-planning": [], "no re-planning": [], "no wall": []}
+    held: dict[str, list[bool]] = {"re-planning": [], "no re-planning": []}
     for seed in CORRIDOR_SEEDS:
-        log, err, rp, _sim = _run(setup, plan, seed, replanning=True)
+        log, err, rp, sim = _run(setup, plan, seed, replanning=True)
         kinds = _kinds(log)
         assert "obstacle_revealed" in kinds
         k = kinds.index("obstacle_revealed")
@@ -267,19 +272,25 @@ def test_unknown_wall_is_routed_around_and_the_error_stays_of_its_size() -> None
             assert log.configuration(i).chain == tether_chain(new, setup.roster)
         assert rp.plan.final_tether(3).length > plan.final_tether(3).length
         errors["re-planning"].append(float(np.mean([err[i] for i in BEHIND])))
-        log1, err1, _, _ = _run(setup, plan, seed, replanning=False)
+        held["re-planning"] += [sim.held[i] for i in (3, 4)]
+        log1, err1, _, sim1 = _run(setup, plan, seed, replanning=False)
         assert "obstacle_revealed" in _kinds(log1) and "replan" not in _kinds(log1)
         errors["no re-planning"].append(float(np.mean([err1[i] for i in BEHIND])))
+        held["no re-planning"] += [sim1.held[i] for i in (3, 4)]
         log0, err0, _, _ = _run(no_wall, plan, seed, replanning=True)
         assert "obstacle_revealed" not in _kinds(log0)
         errors["no wall"].append(float(np.mean([err0[i] for i in BEHIND])))
     med = {k: float(np.median(v)) for k, v in errors.items()}
     ratio = med["re-planning"] / med["no wall"]
+    frac = {k: float(np.mean(v)) for k, v in held.items()}
     print("corridor, corrected error behind the wall (median of the C3..C5 means) [mm]: "
-          + ", ".join(f"{k} {v:.1f}" for k, v in med.items()) + f"; ratio {ratio:.2f}")  # fmt: skip
+          + ", ".join(f"{k} {v:.1f}" for k, v in med.items()) + f"; ratio {ratio:.2f}; "
+          + "C3/C4 tethers holding (truth): "
+          + ", ".join(f"{k} {v:.0%}" for k, v in frac.items()))  # fmt: skip
     assert ratio <= CORRIDOR_FACTOR
-    # Without re-planning the swarm works on cut tethers, and its error is larger.
-    assert med["no re-planning"] > med["re-planning"]
+    # Re-planned, the C3 and C4 tethers mostly hold round the fin; without, the fin cuts them.
+    assert frac["re-planning"] >= 0.5
+    assert frac["no re-planning"] <= 0.25
 
 
 def test_losing_a_sensor_mid_path_on_fig11_uses_a_feasible_re_plan() -> None:
