@@ -6,39 +6,51 @@ re-planner whenever its robots report something the plan did not foresee. This m
 belief, the robots' reports, the known map grown by what they revealed):
 
 **Unknown obstacles** (``"obstacle_revealed"``: a member touched an obstacle, or one cut a
-tether link it was commanded with). The revealed polygon is added to the map as a known
-obstacle and the remaining tethers are re-planned (:func:`replan_tethers`) from where the team
-believes it is, in the paper's order of preference (IV.C):
+tether link it was commanded with). The controller halts the placement under way; the
+revealed polygon is added to the map as a known obstacle; members standing closer than
+:attr:`ReplanParams.clearance` to an obstacle back away from it (a leg that starts against a
+face runs along it and stops at the first drift into it); and the remaining tethers are
+re-planned (:func:`replan_tethers`) from where the team believes it is, with at least that
+clearance, in the paper's order of preference (IV.C):
 
 1. ``"new_tethers"``: new shortest tethers (and connectivity points) for the remaining
-   configurations, formed by the sensors the current plan already uses;
+   configurations, formed by the sensors the current plan already uses for them;
 2. ``"redundant_sensors"``: the same, bringing in the redundant (unallocated) sensors;
 3. ``"respaced"``: re-spacing the sensors along the tethers. Re-spacing is needed precisely
    when the sensors at hand are too few for the new, longer tethers, so it *widens* the node
    spacing ``z_max / sf`` (a smaller safety factor ``sf``, from
-   :attr:`ReplanParams.safety_factors`), trading localization accuracy and link margin for
-   feasibility; ``sf`` never goes below ``min(safety_factors)`` (1.25 by default: links keep
-   20 % of ``z_max`` in reserve). A *larger* ``sf`` (tighter spacing) would need more sensors,
-   never fewer, so it is no remedy here.
+   :attr:`ReplanParams.safety_factors`, one for all remaining configurations), trading
+   localization accuracy and link margin for feasibility; ``sf`` never goes below
+   ``min(safety_factors)`` (1.25 by default: links keep 20 % of ``z_max`` in reserve). A
+   *larger* ``sf`` (tighter spacing) would need more sensors, never fewer, so it is no remedy.
 
-**Lost sensors** (``"member_lost"``): the same re-planning with the remaining sensors;
-the planner switches connectivity points where that is what makes the plan feasible.
+The re-plan restarts ``C_i`` when the event came before its closed-loop stage (the swarm's
+current believed configuration stands in for ``C_{i-1}``), and takes over at ``C_{i+1}``
+after it.
+
+**Lost sensors** (``"member_lost"``: a member did not respond to a command): the same
+re-planning without them; the planner switches connectivity points where that is what makes
+the plan feasible. A lost swarm robot needs no new tethers: the plan is kept (and the
+controller restarts the placement it halted).
 
 **Failed connectivity switch** (``"failed_switch"``: after the tether-motion stage no member
 measures the new connectivity point). The stages module has already run the first remedy
 of IV.C, sensor correction against the stationary swarm. If that did not recover the
-connectivity point, :func:`search_connectivity_point` moves the tether's first sensor through
-an expanding pattern of rings around the point's map position (bounded effort), then back to
-its node. If the search fails too, a ``"switch_failed"`` event is recorded, the sensor is
-treated as stranded (its belief is no longer trusted) and the plan is redone without it
-(without the connectivity point as well once it failed twice).
+connectivity point, :func:`search_connectivity_point` drives the tether's first sensor along
+an expanding spiral around the point's map position (bounded effort), until it measures the
+point or comes back within range of the team (and is localized again), then back to its node.
+If the search fails, a ``"switch_failed"`` event is recorded, the sensor is treated as
+stranded (its belief is no longer trusted) and the plan is redone without it (without the
+connectivity point as well once a switch to it failed twice); if no such plan exists the
+current plan is kept (the sensor is unlocated, not lost).
 
-When no remedy exists the re-planner records a ``"replan_failed"`` event and raises
-:class:`~tetherswarm.errors.RunAborted` with the reason; the controller keeps everything done
-up to that point in its log.
+When a revealed obstacle or a lost sensor leaves no remedy, the re-planner records a
+``"replan_failed"`` event and raises :class:`~tetherswarm.errors.RunAborted` with the reason;
+the controller hands what was done up to then to its caller (``exc.partial``).
 
 Every action is recorded in the run log as an :class:`~tetherswarm.control.log.Event`
-(what, when, what was done, outcome).
+(what: ``kind``; when: ``configuration`` and ``stage``; what was done: ``detail``; outcome:
+``recovered``). Nothing here reads the truth: positions are beliefs, facts are reports.
 """
 
 from __future__ import annotations
