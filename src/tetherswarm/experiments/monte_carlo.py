@@ -15,6 +15,7 @@ which trials complete, nor on whether the study was interrupted and resumed.
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import math
 import os
@@ -279,10 +280,21 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
 
 # --- trials ----------------------------------------------------------------------------------
 def get_study(name: str, module: str | None = None) -> Study:
-    """Return the registered study ``name`` (importing ``module``, which registers it)."""
+    """Return the registered study ``name`` (importing ``module``, which registers it).
+
+    Without ``module``, an unknown ``name`` is looked for in the module of the same name,
+    ``tetherswarm.experiments.<name>`` (dashes as underscores), which registers it on import:
+    a study added in its own module needs no other edit to be runnable by name.
+    """
     registry = importlib.import_module("tetherswarm.experiments.studies").STUDIES
-    if module is not None and name not in registry:
-        importlib.import_module(module)
+    if name not in registry:
+        candidate = module or f"tetherswarm.experiments.{name.replace('-', '_')}"
+        try:
+            found = importlib.util.find_spec(candidate) is not None
+        except (ImportError, ValueError):
+            found = False
+        if found:
+            importlib.import_module(candidate)
     try:
         return registry[name]
     except KeyError:
