@@ -140,7 +140,6 @@ def experiment(
 
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
-    import tetherswarm.experiments.faults  # noqa: F401  (registers the "faults" study, issue 7)
     study = get_study(name)
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
     if replay is not None:
