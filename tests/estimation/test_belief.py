@@ -1,4 +1,4 @@
-"""Belief propagation: dead reckoning and the first-order covariance, checked by Monte Carlo."""
+"""Belief propagation: dead reckoning and the exact error moments, checked by Monte Carlo."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tetherswarm.control.interfaces import Commands, Executed, Roster
-from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.estimation.belief import Belief, gaussian_trig_moments, propagate
 from tetherswarm.geometry.se2 import rot2, wrap_angle
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
@@ -74,27 +74,44 @@ def test_covariance_stays_psd_and_grows_by_the_motion_noise() -> None:
     motion = MotionModel()
     b = Belief.exact(np.zeros((6, 3)))
     members = np.arange(1, 6)
-    for _ in range(6):
+    for step in range(6):
         turn, dist = rng.uniform(-2, 2, 5), rng.uniform(20, 300, 5)
         b_next = propagate(b, executed(members, turn, dist), motion)
         P0, P1 = b.cov[members], b_next.cov[members]
         assert np.allclose(P1, P1.transpose(0, 2, 1))
         assert np.all(np.linalg.eigvalsh(P1) >= -1e-9 * np.abs(P1).max())
-        # What is added on top of the transported prior is the command's noise, rotated into G.
         heading = b.X_GM[members, 2] + turn
-        c, s = np.cos(heading), np.sin(heading)
-        F = np.tile(np.eye(3), (5, 1, 1))
-        F[:, 0, 2], F[:, 1, 2] = -dist * s, dist * c
-        added = P1 - F @ P0 @ F.transpose(0, 2, 1)
-        assert np.all(np.linalg.eigvalsh(added) >= -1e-9 * np.abs(added).max())
+        Rk = np.tile(np.eye(3), (5, 1, 1))
+        Rk[:, :2, :2] = np.array([rot2(h) for h in heading])
         Q = motion.covariance(turn, dist)
-        for k in range(5):
-            Rk = np.eye(3)
-            Rk[:2, :2] = rot2(heading[k])
-            assert np.allclose(added[k], Rk @ Q[k] @ Rk.T)
-        # Heading uncertainty only accumulates. (Position variance may shrink on a move back
-        # along a correlated error, in the first-order model as in reality.)
-        assert np.all(P1[:, 2, 2] > P0[:, 2, 2])
+        if step == 0:
+            # From a known pose: the command's own moments, rotated into G.
+            assert np.allclose(P1, Rk @ Q @ Rk.transpose(0, 2, 1))
+        # The heading error is a sum of independent Gaussians: its variance adds exactly.
+        added = motion.turn_sigma(turn) ** 2 + (motion.noise.k_drift * dist) ** 2
+        assert np.allclose(P1[:, 2, 2], P0[:, 2, 2] + added)
+        b = b_next
+
+
+def test_small_noise_propagation_is_the_first_order_one() -> None:
+    """For small noise the exact recursion is ``F P F^T + R Q R^T`` (EKF prediction)."""
+    tiny = MotionNoise(k_turn=1e-4, sigma_turn0=1e-5, k_dist=1e-4, k_drift=1e-7)
+    motion = MotionModel(tiny)
+    rng = np.random.default_rng(7)
+    b = Belief.exact(np.zeros((4, 3)))
+    members = np.arange(1, 4)
+    for _ in range(4):
+        turn, dist = rng.uniform(-2, 2, 3), rng.uniform(50, 300, 3)
+        b_next = propagate(b, executed(members, turn, dist), motion)
+        heading = b.X_GM[members, 2] + turn
+        F = np.tile(np.eye(3), (3, 1, 1))
+        F[:, 0, 2], F[:, 1, 2] = -dist * np.sin(heading), dist * np.cos(heading)
+        Rk = np.tile(np.eye(3), (3, 1, 1))
+        Rk[:, :2, :2] = np.array([rot2(h) for h in heading])
+        Q = motion.covariance(turn, dist)
+        ekf = F @ b.cov[members] @ F.transpose(0, 2, 1) + Rk @ Q @ Rk.transpose(0, 2, 1)
+        scale = np.sqrt(np.einsum("kii,kjj->kij", ekf, ekf))
+        assert np.all(np.abs(b_next.cov[members] - ekf) <= 1e-3 * scale)
         b = b_next
 
 
@@ -120,27 +137,45 @@ def test_replace_resets_members() -> None:
     kept = b.replace([1], [[0.0, 0.0, 0.0]])
     assert np.array_equal(kept.cov[1], b.cov[1])
     assert np.array_equal(r.p_GM, r.X_GM[:, :2])
+    # After dead reckoning the belief keeps the exact moments; a replaced member is Gaussian.
+    moved = propagate(b, executed([1, 2], [1.0, 2.0], [100.0, 150.0]), MotionModel())
+    assert moved.trig is not None and abs(moved.trig[1, 0]) > 0.1  # a real bias, mm
+    r2 = moved.replace([2], [[1.0, 2.0, 0.5]], 2.0 * np.eye(3)[None])
+    assert r2.trig is not None
+    assert np.array_equal(r2.trig[2], gaussian_trig_moments(2.0 * np.eye(3)[None])[0])
+    assert np.array_equal(r2.trig[1], moved.trig[1])
+
+
+CALIBRATED_PATH = [(2.5, 300.0), (-2.0, 250.0), (1.0, 200.0)]
 
 
 @pytest.mark.parametrize(
-    ("noise", "tol"),
+    ("noise", "commands"),
     [
         pytest.param(
             MotionNoise(k_turn=0.01, sigma_turn0=np.deg2rad(0.3), k_dist=0.01,
                         k_drift=np.deg2rad(0.5) / 100),
-            0.15, id="small-noise",
+            [(0.6, 200.0), (-1.2, 150.0)], id="small-noise",
         ),
         pytest.param(
             MotionNoise(k_turn=0.02, sigma_turn0=np.deg2rad(0.5), k_dist=0.02,
                         k_drift=np.deg2rad(2.0) / 100),
-            0.15, id="moderate-noise",
+            [(0.6, 200.0), (-1.2, 150.0)], id="moderate-noise",
         ),
-        # At the calibrated noise the heading error reaches ~0.24 rad: first order is still
-        # within ~15 %, at the edge, so the band is wider here.
-        pytest.param(MotionNoise(), 0.20, id="calibrated-noise"),
+        pytest.param(MotionNoise(), [(0.6, 200.0), (-1.2, 150.0)], id="calibrated-noise"),
+        # Turn errors of sigma ~0.5 rad, three commands: far from first order (whose
+        # mean square was off by a factor ~2 here).
+        pytest.param(MotionNoise(), CALIBRATED_PATH, id="calibrated-large-turns"),
     ],
 )  # fmt: skip
-def test_propagated_covariance_matches_the_simulator(noise: MotionNoise, tol: float) -> None:
+def test_propagated_covariance_matches_the_simulator(
+    noise: MotionNoise, commands: list[tuple[float, float]]
+) -> None:
+    """The belief's covariance is the mean square of the true error about the belief.
+
+    And the mean error (the dead-reckoning bias, a second-order shortening along-track
+    that grows with the noise) is the one the belief carries in ``trig``.
+    """
     world = World.create((-2000.0, -2000.0, 2000.0, 2000.0))
     motion = MotionModel(noise)
     n, seeds = 1000, 10
@@ -155,7 +190,7 @@ def test_propagated_covariance_matches_the_simulator(noise: MotionNoise, tol: fl
             rng=np.random.default_rng(seed),
         )  # fmt: skip
         belief = Belief.exact(X0)
-        for turn, dist in [(0.6, 200.0), (-1.2, 150.0)]:
+        for turn, dist in commands:
             ex = sim.execute(Commands(members, np.full(n, turn), np.full(n, dist)))
             belief = propagate(belief, ex, motion)
         finals.append(sim.truth_X_GM()[1:])
@@ -166,10 +201,36 @@ def test_propagated_covariance_matches_the_simulator(noise: MotionNoise, tol: fl
     e[:, 2] = wrap_angle(e[:, 2])
     P = belief.cov[1]
     Li = np.linalg.inv(np.linalg.cholesky(P))
-    eig = np.linalg.eigvalsh(Li @ np.cov(e.T) @ Li.T)
-    assert np.all(np.abs(eig - 1.0) <= tol), eig
-    if noise.k_drift < MotionNoise().k_drift / 5:
-        # For small noise the dead-reckoned mean is unbiased (the second-order shortening of
-        # the along-track distance, ~d var(heading) / 2, grows with the noise).
-        sigma = np.sqrt(np.diag(P))
-        assert np.all(np.abs(e.mean(axis=0)) <= 4 * sigma / np.sqrt(len(e)) + 0.05 * sigma)
+    eig = np.linalg.eigvalsh(Li @ (e.T @ e / len(e)) @ Li.T)
+    assert np.all(np.abs(eig - 1.0) <= 0.10), eig
+    assert belief.trig is not None
+    mu = belief.trig[1, 0]
+    se = e.std(axis=0, ddof=1) / np.sqrt(len(e))
+    assert abs(e[:, 0].mean() - mu.real) <= 4 * se[0]
+    assert abs(e[:, 1].mean() - mu.imag) <= 4 * se[1]
+    assert abs(e[:, 2].mean()) <= 4 * se[2]
+
+
+def test_gaussian_start_matches_the_simulator() -> None:
+    """From a localized (Gaussian) belief, one command at the calibrated noise."""
+    world = World.create((-2000.0, -2000.0, 2000.0, 2000.0))
+    motion = MotionModel()
+    n = 10_000
+    rng = np.random.default_rng(11)
+    A = np.array([[6.0, 2.0, 0.05], [0.0, 4.0, -0.03], [0.0, 0.0, 0.12]])
+    P0 = A.T @ A  # correlated position and heading errors
+    X_bel = np.array([100.0, 50.0, 0.3])
+    X0 = np.zeros((n + 1, 3))
+    X0[1:] = X_bel + rng.multivariate_normal(np.zeros(3), P0, size=n)
+    sim = SimulatedSwarm(world, Roster(n, 0), X0, motion=motion, sensing=SensingModel(),
+                         rng=rng)  # fmt: skip
+    belief = Belief.exact(np.zeros((n + 1, 3))).replace(
+        np.arange(1, n + 1), np.tile(X_bel, (n, 1)), np.tile(P0, (n, 1, 1))
+    )
+    ex = sim.execute(Commands(np.arange(1, n + 1), np.full(n, 1.8), np.full(n, 250.0)))
+    belief = propagate(belief, ex, motion)
+    e = sim.truth_X_GM()[1:] - belief.X_GM[1]
+    e[:, 2] = wrap_angle(e[:, 2])
+    Li = np.linalg.inv(np.linalg.cholesky(belief.cov[1]))
+    eig = np.linalg.eigvalsh(Li @ (e.T @ e / n) @ Li.T)
+    assert np.all(np.abs(eig - 1.0) <= 0.10), eig

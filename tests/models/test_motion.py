@@ -1,4 +1,4 @@
-"""Motion model: exact noiseless execution, noise statistics and the first-order covariance.
+"""Motion model: exact noiseless execution, noise statistics and the exact error moments.
 
 The simulator-level motion properties (guards, obstacle contact, members that are not
 commanded or have failed) are in ``tests/test_simulation.py``.
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tetherswarm.geometry.se2 import rot2, wrap_angle
-from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
+from tetherswarm.models.motion import MotionModel, MotionNoise, arc_integrals, command_to
 
 coord = st.floats(-2000, 2000, allow_nan=False)
 heading = st.floats(-10, 10, allow_nan=False)
@@ -120,11 +120,18 @@ def whitened(empirical: np.ndarray, model: np.ndarray) -> np.ndarray:
     return np.linalg.eigvalsh(Li @ empirical @ Li.T)
 
 
+@pytest.mark.parametrize("noise", [SMALL, MotionNoise()], ids=["small", "calibrated"])
 @pytest.mark.parametrize(("turn", "distance"), [(0.8, 250.0), (-2.5, 120.0), (0.0, 300.0)])
-def test_covariance_matches_sampling_to_first_order(turn: float, distance: float) -> None:
+def test_error_moments_match_sampling(noise: MotionNoise, turn: float, distance: float) -> None:
+    """Mean and mean square of the end-pose error about the nominal pose, by Monte Carlo.
+
+    At the calibrated noise a turn of 2.5 rad has a turn error of sigma ~0.5 rad: the member
+    falls short of its nominal pose by ~10 % of the distance on average, a second-order
+    effect the first-order covariance omitted (its along-track variance was ~25x too small).
+    """
     rng = np.random.default_rng(3)
-    model = MotionModel(SMALL)
-    n = 20_000
+    model = MotionModel(noise)
+    n = 40_000
     X0 = np.tile([40.0, 30.0, -1.0], (n, 1))
     X1 = model.sample(X0, np.full(n, turn), np.full(n, distance), rng=rng)
     X_nom = model.nominal(X0[:1], [turn], [distance])[0]
@@ -133,10 +140,46 @@ def test_covariance_matches_sampling_to_first_order(turn: float, distance: float
     e = np.column_stack(
         [(X1[:, :2] - X_nom[:2]) @ rot2(h), wrap_angle(X1[:, 2] - X_nom[2])]
     )
+    mean, ms = model.error_moments([turn], [distance])
     cov = model.covariance([turn], [distance])[0]
-    assert np.allclose(cov, cov.T)
-    eig = whitened(np.cov(e.T), cov)
-    assert np.all(np.abs(eig - 1.0) <= 0.10), eig
+    assert np.array_equal(cov, ms[0]) and np.allclose(cov, cov.T)
+    eig = whitened(e.T @ e / n, cov)
+    assert np.all(np.abs(eig - 1.0) <= 0.05), eig
+    se = e.std(axis=0, ddof=1) / np.sqrt(n)
+    assert np.all(np.abs(e.mean(axis=0) - mean[0]) <= 4 * se), (e.mean(axis=0), mean[0], se)
+    if noise == MotionNoise() and abs(turn) > 2:
+        assert -mean[0, 0] > 20 * se[0]  # the shortening is real, and large
+
+
+def test_error_moments_reduce_to_first_order_for_small_noise() -> None:
+    """To first order: (k d)^2, d^2 (v + a/4), v + a, d (v + a/2); no along-track bias."""
+    tiny = MotionNoise(*(1e-4 * np.array([0.17, np.deg2rad(3.4), 0.034, np.deg2rad(34) / 1e3])))
+    model = MotionModel(tiny)
+    t, d = np.array([0.8, -2.5, 0.0]), np.array([250.0, 120.0, 300.0])
+    mean, ms = model.error_moments(t, d)
+    v = model.turn_sigma(t) ** 2
+    a = (tiny.k_drift * d) ** 2
+    first = np.zeros((3, 3, 3))
+    first[:, 0, 0] = (tiny.k_dist * d) ** 2
+    first[:, 1, 1] = d**2 * (v + a / 4)
+    first[:, 2, 2] = v + a
+    first[:, 1, 2] = first[:, 2, 1] = d * (v + a / 2)
+    scale = np.sqrt(np.einsum("kii,kjj->kij", first, first))
+    assert np.all(np.abs(ms - first) <= 1e-3 * scale + 1e-300)
+    assert np.all(np.abs(mean[:, 0]) <= 1e-3 * np.sqrt(first[:, 0, 0]))
+    # A start heading error adds to the turn error.
+    _, ms_h = model.error_moments(t, d, heading_var=1e-8)
+    assert ms_h[:, 2, 2] == pytest.approx(ms[:, 2, 2] + 1e-8)
+
+
+@pytest.mark.parametrize("var_drift", [0.0, 1e-9, 1e-3, 0.09, 1.4, 30.0])
+def test_arc_integrals_match_quadrature(var_drift: float) -> None:
+    from scipy.integrate import quad
+
+    got = arc_integrals(var_drift)
+    for (k, c), j in zip([(0, 1.0), (0, 2.0), (1, 1.0), (1, 2.0)], got, strict=True):
+        ref = quad(lambda w, k=k: w**k * np.exp(-0.5 * var_drift * w * w), 0.0, c)[0]
+        assert float(j) == pytest.approx(ref, rel=1e-12, abs=1e-15)
 
 
 def test_covariance_of_a_zero_command_is_the_turn_floor() -> None:

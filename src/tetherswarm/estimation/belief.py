@@ -2,8 +2,10 @@
 
 A belief is what the members think of themselves (paper DESIGN: "Belief of a member"):
 open loop, each member believes it executed its command exactly; after a localization its
-belief is the estimate. The covariance grows with every executed command through the
-first-order motion-noise model, and is the prior the estimators weigh.
+belief is the estimate. The covariance grows with every executed command, exactly (second
+moments of the motion noise, :func:`propagate`), and is the prior the estimators weigh. It
+is the mean-square error about the believed (nominal) pose, so it also covers the
+dead-reckoning bias: a member whose turn went wrong falls short of its nominal pose.
 """
 
 from __future__ import annotations
@@ -14,22 +16,42 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tetherswarm.control.interfaces import HOME, Executed
-from tetherswarm.models.motion import MotionModel
+from tetherswarm.models.motion import MotionModel, arc_double_integrals, arc_integrals
 
 FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+
+def gaussian_trig_moments(cov: ArrayLike) -> ComplexArray:
+    """:attr:`Belief.trig` of zero-mean Gaussian errors with covariances ``cov (k, 3, 3)``.
+
+    For jointly Gaussian zero-mean ``(x, δ)``: ``E[x exp(±i δ)] = ±i cov(x, δ)
+    exp(-var δ / 2)``, so with ``z = e_x + i e_y`` and ``c = cov(z, δ)``:
+    ``(E z, E[z e^{iδ}], E[z e^{-iδ}]) = (0, i c e^{-V/2}, -i c e^{-V/2})``.
+    """
+    P = np.asarray(cov, dtype=float).reshape(-1, 3, 3)
+    c = (P[:, 0, 2] + 1j * P[:, 1, 2]) * np.exp(-0.5 * P[:, 2, 2])
+    return np.stack([np.zeros(len(P), complex), 1j * c, -1j * c], axis=1)
 
 
 @dataclass(frozen=True, eq=False)
 class Belief:
     """Believed poses ``X_GM (n, 3)`` and their covariances ``cov (n, 3, 3)``.
 
-    ``moved (n,)`` is the odometer distance each member drove since the belief was last
-    reset by a localization [mm] (the size of the "command" of Appendix B.A.1).
+    ``cov`` is the mean-square error about ``X_GM`` (position error ``e``, heading error
+    ``δ``). ``moved (n,)`` is the odometer distance each member drove since the belief was
+    last reset by a localization [mm] (the size of the "command" of Appendix B.A.1).
+
+    ``trig (n, 3)`` complex, optional: the further moments of the errors that dead reckoning
+    needs to stay exact, ``(E z, E[z e^{iδ}], E[z e^{-iδ}])`` with ``z = e_x + i e_y`` [mm]
+    in G. ``None`` (or a member just replaced by an estimate): the errors are taken as
+    zero-mean Gaussian with covariance ``cov`` (:func:`gaussian_trig_moments`).
     """
 
     X_GM: FloatArray
     cov: FloatArray
     moved: FloatArray
+    trig: ComplexArray | None = None
 
     @staticmethod
     def exact(X_GM: ArrayLike) -> Belief:
@@ -43,12 +65,17 @@ class Belief:
         """Believed positions ``(n, 2)``."""
         return self.X_GM[:, :2]
 
+    def trig_moments(self) -> ComplexArray:
+        """:attr:`trig`, or its Gaussian value from :attr:`cov` when not kept."""
+        return gaussian_trig_moments(self.cov) if self.trig is None else self.trig
+
     def replace(
         self, members: ArrayLike, X_GM: ArrayLike, cov: ArrayLike | None = None
     ) -> Belief:
         """Return the belief with some members set to new poses (and covariances).
 
-        Their odometers (:attr:`moved`) are reset to zero.
+        Their odometers (:attr:`moved`) are reset to zero, and their errors are taken as
+        zero-mean Gaussian with the (new) covariance.
         """
         m = np.asarray(members, dtype=np.int64)
         X = self.X_GM.copy()
@@ -58,14 +85,42 @@ class Belief:
         if cov is not None:
             P[m] = np.asarray(cov, dtype=float)
         moved[m] = 0.0
-        return Belief(X, P, moved)
+        trig = None
+        if self.trig is not None:
+            trig = self.trig.copy()
+            trig[m] = gaussian_trig_moments(P[m])
+        return Belief(X, P, moved, trig)
 
 
 def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief:
-    """Dead-reckon ``executed`` commands and grow the covariance to first order.
+    """Dead-reckon ``executed`` commands and carry the error moments through them exactly.
 
-    ``X' = [x + d cos(theta + t), y + d sin(theta + t), theta + t]``; the covariance becomes
-    ``F P F^T + R Q R^T`` with ``Q`` the command's noise in the along/cross/heading frame.
+    The believed pose is the nominal motion (:meth:`MotionModel.nominal`), ``X' = [x + d
+    cos h, y + d sin h, h]`` with ``h = theta + t``. The true pose differs by errors whose
+    moments follow exactly (no linearisation), since every heading error is a sum of
+    independent Gaussians: with ``z, δ`` the position (complex, G) and heading errors
+    before the command, turn error ``ε ~ N(0, σ_t^2)``, drift ``β ~ N(0, a)`` and odometer
+    ``s = d (1 + k ζ)`` (:mod:`tetherswarm.models.motion`), the new errors are
+    ``δ' = δ + ε + β`` and ``z' = z + Δ``, ``Δ = e^{ih} (s e^{iδ} W - d)``,
+    ``W = ∫_0^1 e^{i(ε + β u)} du``. Characteristic functions give, in terms of
+    ``E W = e^{-σ_t^2/2} J_0(1)``, ``E|W|^2 = I_1``, ``E W^2 = e^{-2σ_t^2} I_2``
+    (:func:`~tetherswarm.models.motion.arc_integrals`) and ``V = E δ^2``:
+
+    - ``E|z'|^2 = E|z|^2 + 2 Re(e^{ih} d (conj(E[z e^{-iδ}]) E W - conj(E z)))
+      + d^2 ((1 + k^2) I_1 - 2 e^{-V/2} E W + 1)``;
+    - ``E z'^2 = E z^2 + 2 e^{ih} d (E[z e^{iδ}] E W - E z)
+      + e^{2ih} d^2 ((1 + k^2) e^{-2V} E W^2 - 2 e^{-V/2} E W + 1)``;
+    - ``E[z' δ'] = E[z δ] + i e^{ih} d e^{-v/2} (v J_0(1) + a J_1(1))``, ``v = V + σ_t^2``;
+      ``E δ'^2 = v + a``;
+    - and the moments kept in :attr:`Belief.trig`, with ``η = E e^{i(ε + β)}``:
+      ``E z' = E z + e^{ih} d (e^{-v/2} J_0(1) - 1)``,
+      ``E[z' e^{iδ'}] = E[z e^{iδ}] η + e^{ih} d (e^{-2V - 2σ_t^2} (J_0(2) - J_0(1))
+      - e^{-V/2} η)``, ``E[z' e^{-iδ'}] = E[z e^{-iδ}] η + e^{ih} d (J_0(1) - e^{-V/2} η)``.
+
+    The covariance returned is the mean square about the believed pose; to first order it
+    is the familiar ``F P F^T + R Q R^T``. It is exact for commands that do not depend on
+    the errors of the same command (a guarded stop does, a little), from a belief whose
+    errors are known (:attr:`Belief.trig`) or zero-mean Gaussian (after a localization).
     Failed members did not move and keep their belief.
     """
     m = executed.members
@@ -73,24 +128,55 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
         return belief
     ok = ~executed.failed if len(executed.failed) else np.ones(len(m), dtype=bool)
     m = m[ok]
-    turn = executed.turn[ok]
-    dist = executed.distance[ok]
+    turn = np.asarray(executed.turn[ok], dtype=float)
+    d = np.asarray(executed.distance[ok], dtype=float)
     if np.any(m == HOME):
         raise ValueError("propagate: the home base never moves")
     X0 = belief.X_GM[m]
-    X1 = motion.nominal(X0, turn, dist)
-    heading = X0[:, 2] + turn
-    c, s = np.cos(heading), np.sin(heading)
-    F = np.tile(np.eye(3), (len(m), 1, 1))
-    F[:, 0, 2] = -dist * s
-    F[:, 1, 2] = dist * c
-    R = np.zeros((len(m), 3, 3))
-    R[:, 0, 0], R[:, 0, 1], R[:, 1, 0], R[:, 1, 1], R[:, 2, 2] = c, -s, s, c, 1.0
-    Q = motion.covariance(turn, dist)
-    P1 = F @ belief.cov[m] @ F.transpose(0, 2, 1) + R @ Q @ R.transpose(0, 2, 1)
+    P0 = belief.cov[m]
+    mu, K, L = belief.trig_moments()[m].T
+    X1 = motion.nominal(X0, turn, d)
+    u = np.exp(1j * (X0[:, 2] + turn))  # the commanded heading
+    # Moments of the errors before the command.
+    V = P0[:, 2, 2]
+    A = P0[:, 0, 0] + P0[:, 1, 1]  # E|z|^2
+    B = P0[:, 0, 0] - P0[:, 1, 1] + 2j * P0[:, 0, 1]  # E z^2
+    c = P0[:, 0, 2] + 1j * P0[:, 1, 2]  # E[z δ]
+    # The command's noise.
+    st2 = motion.turn_sigma(turn) ** 2
+    a = (motion.noise.k_drift * d) ** 2
+    k2 = motion.noise.k_dist**2
+    j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
+    i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
+    EW = np.exp(-0.5 * st2) * j0_1
+    EW2 = np.exp(-2.0 * st2) * i2
+    ev = np.exp(-0.5 * V)  # E e^{iδ}
+    e2v = np.exp(-2.0 * V)  # E e^{2iδ}
+    eta = np.exp(-0.5 * (st2 + a))  # E e^{i(ε + β)}
+    v = V + st2
+    A1 = A + 2.0 * np.real(u * d * (np.conj(L) * EW - np.conj(mu))) + d**2 * (
+        (1.0 + k2) * i1 - 2.0 * ev * EW + 1.0
+    )
+    B1 = B + 2.0 * u * d * (K * EW - mu) + u**2 * d**2 * (
+        (1.0 + k2) * e2v * EW2 - 2.0 * ev * EW + 1.0
+    )
+    c1 = c + 1j * u * d * np.exp(-0.5 * v) * (v * j0_1 + a * j1_1)
+    mu1 = mu + u * d * (ev * EW - 1.0)
+    # E[W e^{i(ε+β)}] = e^{-2σ_t^2} (J_0(2) - J_0(1)); E[W e^{-i(ε+β)}] = J_0(1).
+    K1 = K * eta + u * d * (e2v * np.exp(-2.0 * st2) * (j0_2 - j0_1) - ev * eta)
+    L1 = L * eta + u * d * (j0_1 - ev * eta)
+    P1 = np.empty_like(P0)
+    P1[:, 0, 0] = 0.5 * (A1 + B1.real)
+    P1[:, 1, 1] = 0.5 * (A1 - B1.real)
+    P1[:, 0, 1] = P1[:, 1, 0] = 0.5 * B1.imag
+    P1[:, 0, 2] = P1[:, 2, 0] = c1.real
+    P1[:, 1, 2] = P1[:, 2, 1] = c1.imag
+    P1[:, 2, 2] = v + a
     X = belief.X_GM.copy()
     P = belief.cov.copy()
     moved = belief.moved.copy()
+    trig = belief.trig_moments().copy()
     X[m], P[m] = X1, P1
-    moved[m] += dist
-    return Belief(X, P, moved)
+    trig[m] = np.stack([mu1, K1, L1], axis=1)
+    moved[m] += d
+    return Belief(X, P, moved, trig)

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.special import erf
 
 from tetherswarm.geometry.se2 import wrap_angle
 
@@ -212,25 +213,125 @@ class MotionModel:
         X = np.atleast_2d(np.asarray(X_GM, dtype=float))
         return self.realise(X, turn, distance, self.draw(len(X), rng=rng))
 
-    def covariance(self, turn: ArrayLike, distance: ArrayLike) -> FloatArray:
-        """Covariance ``(n, 3, 3)`` of the end pose of commands, to first order.
+    def error_moments(
+        self, turn: ArrayLike, distance: ArrayLike, heading_var: ArrayLike = 0.0
+    ) -> tuple[FloatArray, FloatArray]:
+        """Exact mean ``(n, 3)`` and mean square ``(n, 3, 3)`` of the end-pose error.
 
-        Computed in the frame aligned with the commanded heading and rotated into G by the
-        caller (:func:`tetherswarm.estimation.belief.propagate`): along-track variance from
-        the distance error, cross-track from turn error and drift.
+        The error is that of the true end pose of commands ``(turn, distance)`` about their
+        *nominal* end pose (:meth:`nominal`, what a member believes it reached), in the frame
+        of the commanded heading: ``(along-track, cross-track, heading)``. The mean square
+        is about the nominal pose, not about the true mean: it includes the squared
+        along-track bias, since beliefs stay at the nominal pose (DESIGN "Belief of a member").
+
+        The straight leg is an arc, so the displacement is ``s W`` with
+        ``W = ∫_0^1 exp(i (ε + β u)) du`` (complex plane, commanded heading along the real
+        axis): heading error ``ε`` before the arc (the turn error, plus the start pose's
+        heading error of variance ``heading_var`` if any), drift ``β ~ N(0, a)``,
+        ``a = (k_drift d)^2``, odometer ``s = d (1 + k_dist z)``, all independent Gaussians.
+        With ``v = var ε``, Gaussian characteristic functions (``E cos ε = exp(-v / 2)``,
+        ``E cos 2ε = exp(-2 v)``) and the drift integrals ``J_k`` of :func:`arc_integrals`:
+
+        - ``E C = exp(-v/2) J_0(1)`` (``C, S = Re W, Im W``), the mean advance over ``d``
+          (< 1: the member falls short of its nominal pose by ``d (1 - E C)`` on average);
+        - ``E C^2, E S^2 = (I_1 ± exp(-2 v) I_2) / 2``;
+        - along-track ``d^2 ((1 + k^2) E C^2 - 2 E C + 1)``, cross-track
+          ``d^2 (1 + k^2) E S^2``, heading ``v + a``, cross-heading
+          ``d exp(-v/2) (v J_0(1) + a J_1(1))`` (``E[x sin y] = cov(x, y) exp(-var y / 2)``);
+          the along-track error is uncorrelated with the others (symmetry).
+
+        To first order in the noise these are the familiar ``(k d)^2``, ``d^2 (v + a / 4)``,
+        ``v + a`` and ``d (v + a / 2)``; the exact form keeps the along-track shortening
+        ``d (1 - cos ε)`` that matters for turn errors of tenths of a radian.
+
+        Parameters
+        ----------
+        turn, distance : (n,) array_like
+            Commanded turns [rad] and distances [mm].
+        heading_var : float or (n,) array_like
+            Variance of the heading error the member already had at the start [rad^2]
+            (0: the start pose is known); it adds to the turn error before the straight leg.
+
+        Returns
+        -------
+        mean : (n, 3) ndarray
+            Mean error ``(d (E C - 1), 0, 0)`` [mm, mm, rad].
+        mean_square : (n, 3, 3) ndarray
+            ``E[e e^T]`` about the nominal end pose [mm^2, mm rad, rad^2].
+
+        >>> mean, ms = MotionModel().error_moments([0.0], [0.0])
+        >>> bool(np.allclose(ms[0], np.diag([0.0, 0.0, MotionNoise().sigma_turn0**2])))
+        True
         """
         t = np.asarray(turn, dtype=float).reshape(-1)
         d = np.asarray(distance, dtype=float).reshape(-1)
-        n = self.noise
-        st = self.turn_sigma(t)
-        # Cross-track offset = d * (turn error + drift/2); heading error = turn error + drift.
-        var_along = (n.k_dist * d) ** 2
-        var_cross = (d * st) ** 2 + (0.5 * d * n.k_drift * d) ** 2
-        var_head = st**2 + (n.k_drift * d) ** 2
-        cov_cross_head = d * st**2 + 0.5 * d * (n.k_drift * d) ** 2
-        cov = np.zeros((len(t), 3, 3))
-        cov[:, 0, 0] = var_along
-        cov[:, 1, 1] = var_cross
-        cov[:, 2, 2] = var_head
-        cov[:, 1, 2] = cov[:, 2, 1] = cov_cross_head
-        return cov
+        v = self.turn_sigma(t) ** 2 + np.broadcast_to(np.asarray(heading_var, float), t.shape)
+        a = (self.noise.k_drift * d) ** 2
+        k2 = self.noise.k_dist**2
+        j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
+        i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
+        c1 = np.exp(-0.5 * v)
+        c2 = np.exp(-2.0 * v)
+        mean_c = c1 * j0_1
+        mean = np.zeros((len(t), 3))
+        mean[:, 0] = d * (mean_c - 1.0)
+        ms = np.zeros((len(t), 3, 3))
+        ms[:, 0, 0] = np.maximum(d**2 * ((1.0 + k2) * 0.5 * (i1 + c2 * i2) - 2.0 * mean_c + 1.0), 0)
+        ms[:, 1, 1] = np.maximum(d**2 * (1.0 + k2) * 0.5 * (i1 - c2 * i2), 0.0)
+        ms[:, 2, 2] = v + a
+        ms[:, 1, 2] = ms[:, 2, 1] = d * c1 * (v * j0_1 + a * j1_1)
+        return mean, ms
+
+    def covariance(self, turn: ArrayLike, distance: ArrayLike) -> FloatArray:
+        """Mean-square error ``(n, 3, 3)`` of the end pose of commands about the nominal pose.
+
+        The exact second moments of :meth:`error_moments` for a start pose known exactly,
+        in the frame aligned with the commanded heading ``(along, cross, heading)``; the
+        caller rotates it into G (:func:`tetherswarm.estimation.belief.propagate`, which
+        also carries the start pose's own error through the command).
+        """
+        return self.error_moments(turn, distance)[1]
+
+
+def arc_integrals(var_drift: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Drift integrals ``J_k(c) = ∫_0^c w^k exp(-a w^2 / 2) dw`` for ``k = 0, 1``, ``c = 1, 2``.
+
+    ``exp(-a w^2 / 2)`` is the characteristic function ``E cos(β w)`` of the drift
+    ``β ~ N(0, a)`` of a straight leg, ``a = var_drift`` [rad^2]; averaging over the arc
+    parameter gives the moments of the arc's displacement (:meth:`MotionModel.error_moments`,
+    :func:`tetherswarm.estimation.belief.propagate`). Closed forms:
+    ``J_0(c) = sqrt(pi / (2 a)) erf(c sqrt(a / 2))``, ``J_1(c) = (1 - exp(-a c^2 / 2)) / a``
+    (``c`` and ``c^2 / 2`` at ``a = 0``).
+
+    Returns
+    -------
+    J_0(1), J_0(2), J_1(1), J_1(2) : ndarrays shaped like ``var_drift``
+
+    >>> [round(float(x), 12) for x in arc_integrals(0.0)]
+    [1.0, 2.0, 0.5, 2.0]
+    """
+    a = np.asarray(var_drift, dtype=float)
+    pos = a > 0.0
+    sa = np.where(pos, a, 1.0)
+    sr = np.sqrt(0.5 * sa)
+
+    def j0(c: float) -> FloatArray:
+        return np.where(pos, 0.5 * np.sqrt(np.pi) * erf(c * sr) / sr, c)
+
+    def j1(c: float) -> FloatArray:
+        return np.where(pos, -np.expm1(-0.5 * sa * c * c) / sa, 0.5 * c * c)
+
+    return j0(1.0), j0(2.0), j1(1.0), j1(2.0)
+
+
+def arc_double_integrals(
+    j0_1: FloatArray, j0_2: FloatArray, j1_1: FloatArray, j1_2: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``I_1 = ∫∫ exp(-a (u - w)^2 / 2)``, ``I_2 = ∫∫ exp(-a (u + w)^2 / 2)`` on ``[0, 1]^2``.
+
+    From :func:`arc_integrals` (the densities of ``u - w`` and ``u + w`` are triangles):
+    ``I_1 = E|W|^2`` and ``exp(-2 var ε) I_2 = E W^2`` for the arc displacement ``W``.
+    """
+    i1 = 2.0 * (j0_1 - j1_1)
+    i2 = 2.0 * j1_1 - j1_2 + 2.0 * (j0_2 - j0_1)
+    return i1, i2
