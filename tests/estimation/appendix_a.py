@@ -119,7 +119,7 @@ def run_study(
     out_dist: dict[str, list] = {m: [] for m in methods}
     out_nees: dict[str, list] = {m: [] for m in methods}
     loc, bounds, perr, pnees, perr_tf = [], [], [], [], []
-    extra: dict[str, list] = {"ml_se": [], "ml_crlb": [], "pred_bias": []}
+    extra: dict[str, list] = {"ml_se": [], "ml_crlb": [], "pred_bias": [], "pred_se": []}
     for ss in np.random.SeedSequence(seed).spawn(n_trials):
         t = tether_trial(rng=np.random.default_rng(ss), **trial_kw)  # type: ignore[arg-type]
         R = rot2(-t.direction)
@@ -144,12 +144,22 @@ def run_study(
         )
         if with_crlb:
             bounds.append(crlb(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)[1:])
-            # Mean error the prior's own error causes through the MAP gain (linearised).
+            # Mean error the prior's own error causes through the MAP gain (linearised), and
+            # the MAP's squared position error predicted to first order for this trial's
+            # prior error: M J M + (M P^-1 e)(M P^-1 e)^T, M = H^-1, J = H - P^-1 the
+            # readings' information (averaged over the reading noise only).
             H = fisher_information(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)
-            Pinv = np.linalg.inv(floor_cov(t.prior.cov[1:], LocalizerParams()))
+            Pf = floor_cov(t.prior.cov[1:], LocalizerParams())
+            Pinv = np.linalg.inv(Pf)
             g = np.einsum("kij,kj->ki", Pinv, ep).reshape(-1)
-            pred = np.linalg.solve(H, g).reshape(-1, 3)
+            M = np.linalg.inv(H)
+            pred = (M @ g).reshape(-1, 3)
             extra["pred_bias"].append(np.column_stack([pred[:, :2] @ R.T, pred[:, 2]]))
+            Pinv_full = np.zeros_like(H)
+            for k in range(len(Pf)):
+                Pinv_full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = Pinv[k]
+            MJM = np.diag(M @ (H - Pinv_full) @ M).reshape(-1, 3)
+            extra["pred_se"].append(MJM[:, :2].sum(axis=1) + (pred[:, :2] ** 2).sum(axis=1))
         if ml:
             wide = Belief(t.prior.X_GM, t.prior.cov * 1e8, t.prior.moved)
             est = localize(t.measurements, wide, t.world, t.sensing,

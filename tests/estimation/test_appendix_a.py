@@ -46,10 +46,9 @@ def default_study() -> Study:
 
 @pytest.fixture(scope="module")
 def consistent_study() -> Study:
-    """600 trials as ``default_study``, motion noise x 0.05: there the first-order Gaussian
-    prior of ``propagate`` matches the true motion errors (per axis within ~5 %) and no
-    tether breaks. At the calibrated default the turn error (up to ~0.6 rad) makes it badly
-    overconfident (prior NEES ~20, not 3): see ``test_joint_is_efficient_for_the_readings``.
+    """600 trials as ``default_study``, motion noise x 0.05: the prior is nearly Gaussian
+    there, no tether breaks, and the priors are informative enough that the estimators
+    differ.
     """
     return run_study(600, 20222, motion=scaled_motion(0.05))
 
@@ -69,6 +68,13 @@ def test_report_default_study(default_study):
         )
         print(f"  {m}: mean error per node (all) {s.dist[m].mean(axis=0).round(2).tolist()} mm")
     print(f"  prior NEES per node (3 expected) {s.prior_nees.mean(axis=0).round(2).tolist()}")
+    for m in METHODS:
+        print(f"  {m}: NEES per node (connected) {s.nees[m][c].mean(axis=0).round(2).tolist()}")
+    pred = s.extra["pred_se"][c].sum(axis=1).mean()
+    bound = np.trace(s.crlb[c][:, :, :2, :2], axis1=2, axis2=3).sum(axis=1).mean()
+    joint = (s.dist["joint"][c] ** 2).sum(axis=1).mean()
+    print(f"  joint: MSE / first-order prediction {joint / pred:.3f}; "
+          f"prediction / CRLB {pred / bound:.3f}")  # fmt: skip
     ml = s.extra["ml_se"][c].mean(axis=0) / s.extra["ml_crlb"][c].mean(axis=0)
     print(f"  readings-only ML: MSE/CRLB per node {ml.round(3).tolist()}")
     assert c.mean() > 0.3  # the study is about connected tethers: enough must connect
@@ -83,38 +89,82 @@ def test_error_grows_with_distance_from_connectivity_point(default_study, method
         assert ci[k + 1][2] > ci[k][3], f"node {k + 2} not above node {k + 1}: {ci}"
 
 
-def test_joint_is_efficient_for_the_readings(default_study):
-    """At the default noise the joint estimator is efficient for its readings.
+def test_prior_is_consistent(default_study):
+    """The dead-reckoned prior's covariance is its error's mean square: NEES 3.
 
-    Its readings-only variant (prior inflated 1e8x: maximum likelihood) attains its own CRLB
-    within 10 %. The MAP with the dead-reckoned prior does not attain the CRLB computed from
-    that prior (ratio printed in the report): the first-order Gaussian prior of ``propagate``
-    is far overconfident under the calibrated turn-dominated motion noise (its NEES is many
-    times the 3 expected: a turn error of up to ~0.6 rad moves a sensor along-track by
-    ``d (1 - cos)``, a second-order effect the first-order covariance omits), and the MAP
-    trusts it. Asserted here: the efficiency of the readings-only problem, and the diagnosis.
+    ``propagate`` carries the exact second moments of the turn-then-arc motion (with the
+    along-track shortening ``d (1 - cos)`` of turn errors up to ~0.6 rad); the first-order
+    covariance it replaced had NEES ~20 here.
+    """
+    nees = default_study.prior_nees
+    _, _, lo, hi = mean_ci(nees.reshape(-1))
+    assert lo < 3.0 < hi, (lo, hi)
+    mean, half = _band(nees, family=nees.shape[1])
+    assert np.all(np.abs(mean - 3.0) < half), (mean, half)
+
+
+def test_joint_is_efficient_at_the_default_noise(default_study):
+    """At the default noise the joint estimator is as good as its problem allows.
+
+    - Readings only (prior inflated 1e8x: maximum likelihood): MSE within 10 % of its CRLB.
+    - With the dead-reckoned prior: MSE within 10 % of its first-order prediction from each
+      trial's actual prior error ``e``, ``E tr[M J M + (M P^-1 e)(M P^-1 e)^T]`` (``M = H^-1``
+      at the truth, ``J`` the readings' information): the MAP solver reaches the optimum
+      and its error is what the linearised problem says.
+    - Its reported covariance is consistent within ~15 % (NEES).
+
+    Not asserted: MSE within 10 % of the average per-trial CRLB ``tr (J + P^-1)^-1`` (the
+    report prints it: 1.16 at this seed, 1.08 at another). On connected tethers the
+    *predicted* MSE already exceeds that average (asserted, ~1.07): the readings' geometry
+    ``J`` depends on where the sensors really are, i.e. on their prior errors (a sensor that
+    strayed far has fewer, longer links), and connected trials are a selection on those
+    errors, so ``E[M P^-1 e e^T P^-1 M] > E[M P^-1 M]`` even with an exact prior covariance;
+    the average of per-trial bounds is then not a bound for a Bayesian estimator (the Van
+    Trees bound, from the averaged information, is lower). The rest is Monte Carlo noise,
+    about ±7 % (1 sigma) with ~460 connected trials. At 0.05x noise, where the prior
+    hardly interacts with the geometry, the ratio is asserted within 10 %
+    (``test_joint_attains_the_crlb``).
     """
     s = default_study
     c = s.connected
     ml_se = s.extra["ml_se"][c]
     ml_ratio = ml_se.sum(axis=1).mean() / s.extra["ml_crlb"][c].sum(axis=1).mean()
     assert abs(ml_ratio - 1.0) < 0.1, ml_ratio
-    for k in range(s.prior_nees.shape[1]):
-        assert mean_ci(s.prior_nees[:, k])[2] > 4.0, "the prior became consistent: revisit"
+    se = s.dist["joint"][c] ** 2
+    pred = s.extra["pred_se"][c]
+    assert abs(se.sum(axis=1).mean() / pred.sum(axis=1).mean() - 1.0) < 0.1
+    assert s.crlb is not None
+    bound = np.trace(s.crlb[c][:, :, :2, :2], axis1=2, axis2=3)
+    assert pred.sum(axis=1).mean() > bound.sum(axis=1).mean()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_reported_covariances_are_consistent(default_study, consistent_study, method):
+    """Both estimators report the uncertainty they have (NEES ~3 on connected tethers).
+
+    The paper estimator propagates every error source (local topology, preliminary poses,
+    hence the superimposition); the paper's own ``1 / (1/λ_u + 1/λ_s)`` ignored the latter
+    (NEES ~4 here, and far worse in closed loop).
+    """
+    for s in (default_study, consistent_study):
+        c = s.connected
+        per_node = s.nees[method][c].mean(axis=0)
+        assert 2.6 < s.nees[method][c].mean() < 3.45, per_node
+        assert np.all((per_node > 2.4) & (per_node < 3.6)), per_node
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_headings_from_mutual_bearings_default_noise(default_study, method):
-    """Headings of localized sensors: unbiased, and better than dead reckoning (joint: far).
+    """Headings of localized sensors: unbiased, and far better than dead reckoning.
 
-    The paper's estimator gets relative headings (mutual bearings in the local topology) as
-    well as the joint one; its absolute headings also carry the rotation error of the
-    superimposition onto the dead-reckoned positions.
+    Both estimators get relative headings from mutual bearings; the absolute heading comes
+    from the home base's (exact) heading, which the paper estimator's superimposition now
+    matches too (positions alone left its rotation to the dead-reckoned positions).
     """
     s = default_study
     loc = s.localized
     th = s.err[method][:, :, 2]
-    gain = {"joint": 2.5, "paper": 1.0}[method]
+    gain = 4.0
     for k in range(th.shape[1]):
         x = th[loc[:, k], k]
         mean, half = _band(x, family=th.shape[1])

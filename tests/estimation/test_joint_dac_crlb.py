@@ -162,9 +162,8 @@ def test_landmarks_anchor_a_team_without_the_home_base():
 def test_mutual_bearing_identity(method):
     """Estimated headings satisfy phi_j = phi_i + b_ij - b_ji + pi for exact mutual readings.
 
-    The paper's superimposition rotates the whole topology by its positions-only Procrustes
-    estimate, while the home base keeps its known heading: pairs with the home base are
-    exempt there (that rotation error is the paper estimator's main weakness).
+    Pairs with the home base included: the paper's superimposition matches the home base's
+    known heading too, so it does not rotate the topology away from it.
     """
     t = grid_team(25, rng=np.random.default_rng(3), sensing=NEAR_EXACT)
     est = localize(t.measurements, t.prior, t.world, t.sensing, LocalizerParams(method=method))
@@ -172,7 +171,7 @@ def test_mutual_bearing_identity(method):
     key = {(int(a), int(b)): k for k, (a, b) in enumerate(zip(m.observer, m.target, strict=True))}
     checked = 0
     for (i, j), k in key.items():
-        if (j, i) in key and (method == "joint" or 0 not in (i, j)):
+        if (j, i) in key:
             pred = est.X_GM[i, 2] + m.bearing[k] - m.bearing[key[(j, i)]] + np.pi
             assert abs(wrap_angle(pred - est.X_GM[j, 2])) < 1e-5
             checked += 1

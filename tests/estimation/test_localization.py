@@ -125,13 +125,11 @@ def test_unanchored_members_are_flagged(method):
     )
     assert est.localized.tolist() == [True, False, False]
     # The reading (100 mm, variance 2) pulls the priors (90 mm apart, variance 100 each)
-    # symmetrically apart: MAP gap 90 + 10 * 200 / 202. The paper's estimator superimposes
-    # onto the preliminary estimate and then averages with it again, so it moves less.
+    # symmetrically apart: MAP gap 90 + 10 * 200 / 202. The paper's estimator gets there
+    # too: its superimposition and best linear combination with the prior lose nothing
+    # with two members (no correlations between members to ignore).
     gap = est.X_GM[2, 0] - est.X_GM[1, 0]
-    if method == "joint":
-        assert gap == pytest.approx(90.0 + 10.0 * 200.0 / 202.0, abs=0.05)
-    else:
-        assert 92.0 < gap < 100.0
+    assert gap == pytest.approx(90.0 + 10.0 * 200.0 / 202.0, abs=0.05)
     assert est.X_GM[1, 0] + est.X_GM[2, 0] == pytest.approx(2100.0, abs=1e-6)
 
 
@@ -146,12 +144,10 @@ def test_member_that_never_moved_gets_the_floor():
         est = localize(meas, Belief.exact(X), world, sensing, LocalizerParams(method=method))
         # Without a floor the estimate could not move; with the 0.5 mm floor (variance 0.25)
         # it moves toward the 103 mm readings (information 2 / 2) but stays near the prior:
-        # the MAP moves 3 * 1 / (1 + 4) = 0.6 mm; the paper's isotropic weights move less.
+        # the MAP moves 3 * 1 / (1 + 4) = 0.6 mm, and so does the paper's estimator (one
+        # member: its weighted average with the prior is the MAP).
         shift = est.X_GM[1, 0] - 100.0
-        if method == "joint":
-            assert shift == pytest.approx(0.6, abs=0.02)
-        else:
-            assert 0.02 < shift < 0.6
+        assert shift == pytest.approx(0.6, abs=0.02)
         assert np.all(np.isfinite(est.cov))
 
 

@@ -12,11 +12,50 @@
 3. **Superimposition** (B.B): the pose ``X_GC`` of the local frame by closed-form weighted
    2-D Procrustes (rotation and translation, no scale) of the local member positions onto
    ``Ĉ_u`` and of the local landmark positions onto the known map, weights ``1 / (λ_u + λ_p)``
-   (so the home base and landmarks dominate).
-4. **Final** (B.B): the inverse-uncertainty weighted average of each member's preliminary
-   and superimposed positions; headings are the local headings (mutual bearings,
-   ``phi_j = phi_i + b_ij - b_ji + pi``) rotated into G (a member that observes nothing
-   keeps its preliminary heading).
+   (so the home base and landmarks dominate), **and of the local headings onto the
+   preliminary headings** (see below).
+4. **Final** (B.B): the weighted average of each member's preliminary and superimposed
+   poses. Headings are the local headings (mutual bearings, ``phi_j = phi_i + b_ij - b_ji +
+   pi``) rotated into G; a member that observes nothing has no heading reading and keeps its
+   preliminary heading (its superimposed heading has a huge variance).
+
+What differs from a literal reading of Appendix B, and why (measured on the Appendix A
+set-up, ``tests/estimation/test_appendix_a.py``):
+
+- *Heading correspondences in the rotation.* Matching positions alone ignores that the
+  home-base static sensor has an exactly known heading, and the members' prior headings;
+  the rotation then rests on the dead-reckoned positions, which the calibrated turn noise
+  makes poor (the estimator was ~20x the Cramér-Rao bound). The closed form stays: the
+  rotation maximises ``sum_i w_i b_i . R a_i + sum_h w_h cos(theta - (theta_u,h - psi_h))``
+  (``a, b`` the centred local and target positions, ``psi_h`` local and ``theta_u,h``
+  preliminary headings, ``w_h = 1 / (var theta_u,h + var psi_h)``), so
+  ``theta = atan2(B + sum w_h sin Δ_h, A + sum w_h cos Δ_h)`` with ``A, B`` the Procrustes
+  dot and cross sums. With the home base in the component its heading (exact) fixes it.
+- *Honest covariances.* The reported covariance is the first-order propagation of every
+  error source through the pipeline: the local topology's full NLS covariance (members,
+  landmark points; the correlations along a chain matter), the preliminary poses' covariances,
+  and hence the superimposition's rotation and translation errors, which are common to all
+  members (:func:`_propagate`). The paper's ``λ = 1 / (1 / λ_u + 1 / λ_s)`` ignores the
+  latter and was overconfident.
+- *Matrix weights in the average.* The weighted average uses the full 3x3 covariances and
+  the correlation between the preliminary and the superimposed pose (the prior enters the
+  superimposition), i.e. the best linear combination of the two (Bar-Shalom and Campo), of
+  which the paper's inverse-variance average is the isotropic, uncorrelated case.
+
+What remains of the gap to the joint estimator is the structure of Appendix B, not the
+superimposition: with the home base in the component the local frame *is* G (the gauge is
+the home base, whose pose is exact), and a generalized least-squares superimposition with
+the topology's full covariance returns the same transform (tried: the Appendix A MSE
+was unchanged to three digits).
+The final average is per member, so it cannot use the correlations of the topology's
+errors: many good priors could correct a common rotation of the topology about the home
+base (accumulated bearing errors), which only a joint fusion does. Hence the paper
+estimator is close to the joint one where priors are poor against the readings (the
+calibrated dead reckoning of Appendix A: MSE ~1.1x joint's) and falls behind where many
+members have priors of a few millimetres (Appendix A at 0.05x noise: ~3x the bound; a
+100-member grid with 15 mm priors: ~4x joint's RMS error). A positions-only rotation (the
+paper's) does better there by accident: it rotates the topology about the home base onto
+the priors, a shape correction that costs 20x on Appendix A.
 
 Every connected component of the reading graph is handled on its own; components without
 the home base or a landmark are only superimposed on their preliminary estimate and flagged
@@ -24,6 +63,8 @@ the home base or a landmark are only superimposed on their preliminary estimate 
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -37,6 +78,7 @@ from tetherswarm.estimation.joint import (
     Graph,
     Layout,
     Prepared,
+    _factor_solve,
     floor_cov,
     marginal_blocks,
     prepare,
@@ -49,10 +91,72 @@ from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
 
-#: Per-coordinate variance [mm^2] standing in for "exactly known" (home base, map).
+#: Per-coordinate variance [mm^2, rad^2] standing in for "exactly known" (home base, map).
 EXACT_VARIANCE = 1e-8
 #: Relative information of the regulariser of the local topology (see ``local_topology``).
 WEAK_PRIOR = 1e-6
+
+_PERP = np.array([[0.0, -1.0], [1.0, 0.0]])  # d rot2(phi) / d phi = rot2(phi) @ _PERP
+
+
+@dataclass(frozen=True)
+class Superimposition:
+    """Closed-form weighted superimposition ``b ≈ R(phi) a + t`` (:func:`superimpose`).
+
+    ``abar, bbar`` are the weighted centroids, ``total`` the sum of the position weights,
+    ``norm`` the length of the rotation's (cos, sin) sum (its curvature at the optimum,
+    i.e. the rotation's information if the inputs were independent [1/rad^2]).
+    """
+
+    phi: float
+    t: FloatArray
+    abar: FloatArray
+    bbar: FloatArray
+    total: float
+    norm: float
+
+
+def superimpose(
+    p_A: ArrayLike,
+    p_B: ArrayLike,
+    weights: ArrayLike,
+    heading_offsets: ArrayLike = (),
+    heading_weights: ArrayLike = (),
+) -> Superimposition:
+    """Rigid 2-D transform ``p_B ≈ R(phi) p_A + t`` with optional heading correspondences.
+
+    Minimises ``sum_i w_i |R a_i + t - b_i|^2 + 2 sum_h w_h (1 - cos(phi - Δ_h))`` (the
+    heading term is ``sum_h w_h (phi - Δ_h)^2`` to second order): ``t`` from the weighted
+    centroids, ``phi = atan2(B + sum w_h sin Δ_h, A + sum w_h cos Δ_h)`` with
+    ``A = sum w (a . b)``, ``B = sum w (a x b)`` over the centred points.
+
+    Parameters
+    ----------
+    p_A, p_B : (k, 2) array_like
+        Corresponding points [mm].
+    weights : (k,) array_like
+        Non-negative weights (inverse per-coordinate variances [1/mm^2]); positive sum.
+    heading_offsets : (h,) array_like
+        ``Δ_h``: rotation each heading correspondence asks for (target heading minus
+        source heading) [rad].
+    heading_weights : (h,) array_like
+        Their weights (inverse variances [1/rad^2]).
+    """
+    a = np.asarray(p_A, dtype=float).reshape(-1, 2)
+    b = np.asarray(p_B, dtype=float).reshape(-1, 2)
+    w = np.asarray(weights, dtype=float).reshape(-1)
+    dh = np.asarray(heading_offsets, dtype=float).reshape(-1)
+    wh = np.asarray(heading_weights, dtype=float).reshape(-1)
+    sw = float(w.sum())
+    abar = (w @ a) / sw
+    bbar = (w @ b) / sw
+    ac = a - abar
+    bc = b - bbar
+    cos_sum = float(w @ (ac[:, 0] * bc[:, 0] + ac[:, 1] * bc[:, 1]) + wh @ np.cos(dh))
+    sin_sum = float(w @ (ac[:, 0] * bc[:, 1] - ac[:, 1] * bc[:, 0]) + wh @ np.sin(dh))
+    phi = float(np.arctan2(sin_sum, cos_sum))
+    t = bbar - rot2(phi) @ abar
+    return Superimposition(phi, t, abar, bbar, sw, float(np.hypot(cos_sum, sin_sum)))
 
 
 def weighted_procrustes(
@@ -61,7 +165,7 @@ def weighted_procrustes(
     """Rigid 2-D transform ``p_B ≈ R(phi) p_A + t`` minimising ``sum w |R a + t - b|^2``.
 
     Closed form: ``t`` from the weighted centroids, ``phi = atan2(sum w (a x b), sum w a.b)``
-    over the centred points.
+    over the centred points (:func:`superimpose` without heading correspondences).
 
     Parameters
     ----------
@@ -88,21 +192,31 @@ def weighted_procrustes(
     >>> round(phi, 9), t.round(9).tolist()
     (0.5, [3.0, -1.0])
     """
+    s = superimpose(p_A, p_B, weights)
     a = np.asarray(p_A, dtype=float).reshape(-1, 2)
-    b = np.asarray(p_B, dtype=float).reshape(-1, 2)
     w = np.asarray(weights, dtype=float).reshape(-1)
-    sw = float(w.sum())
-    abar = (w @ a) / sw
-    bbar = (w @ b) / sw
-    ac = a - abar
-    bc = b - bbar
-    cross = float(w @ (ac[:, 0] * bc[:, 1] - ac[:, 1] * bc[:, 0]))
-    dot = float(w @ (ac[:, 0] * bc[:, 0] + ac[:, 1] * bc[:, 1]))
-    phi = float(np.arctan2(cross, dot))
-    t = bbar - rot2(phi) @ abar
-    spread = float(w @ (ac * ac).sum(axis=1))
+    spread = float(w @ ((a - s.abar) ** 2).sum(axis=1))
     var_phi = 1.0 / spread if spread > 0.0 else float("inf")
-    return phi, t, 1.0 / sw, var_phi
+    return s.phi, s.t, 1.0 / s.total, var_phi
+
+
+@dataclass(frozen=True, eq=False)
+class LocalTopology:
+    """Result of :func:`local_topology` (local frame of the gauge member).
+
+    ``X (m, 3)``, ``Q (k, 2)`` poses and points; ``cov_X (m, 3, 3)``, ``cov_Q (k, 2, 2)``
+    their marginal covariances; ``info`` the NLS information matrix over the unknowns laid
+    out by ``layout`` (the gauge is fixed); ``cost`` and ``iterations`` of the solver.
+    """
+
+    X: FloatArray
+    Q: FloatArray
+    cov_X: FloatArray
+    cov_Q: FloatArray
+    info: FloatArray | sp.csc_matrix
+    layout: Layout
+    cost: float
+    iterations: int
 
 
 def local_topology(
@@ -112,7 +226,7 @@ def local_topology(
     gauge: int,
     lam_u: FloatArray,
     params: LocalizerParams,
-) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, float, int]:
+) -> LocalTopology:
     """Measurement-only topology in the gauge member's frame (Appendix B.A.2).
 
     ``X_init (m, 3)``, ``Q_init (k, 2)`` are a starting point in the local frame; the gauge
@@ -121,10 +235,6 @@ def local_topology(
     with variance ``lam_u / WEAK_PRIOR``: it changes the optimum by a negligible amount but
     keeps directions that no reading constrains (a member that never observes has no
     heading information) finite, with a correspondingly huge local variance.
-
-    Returns
-    -------
-    X_C (m, 3), Q_C (k, 2), cov_X (m, 3, 3), cov_Q (k, 2, 2), cost, iterations
     """
     m, k = len(X_init), len(Q_init)
     free = np.ones(m, dtype=bool)
@@ -146,7 +256,96 @@ def local_topology(
     )
     cov_X = marginal_blocks(sol.info, layout.pose_cols)
     cov_Q = marginal_blocks(sol.info, layout.point_cols)
-    return sol.X, sol.Q, cov_X, cov_Q, sol.cost, sol.iterations
+    return LocalTopology(
+        sol.X, sol.Q, cov_X, cov_Q, sol.info, layout, sol.cost, sol.iterations
+    )
+
+
+def _propagate(
+    topo: LocalTopology,
+    sup: Superimposition,
+    src: FloatArray,
+    dst: FloatArray,
+    w: FloatArray,
+    offsets: FloatArray,
+    wh: FloatArray,
+    Pu: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """First-order covariances of the superimposed poses and their cross-covariances.
+
+    The cross-covariances are with the preliminary poses. The superimposed pose of member
+    ``j`` is ``p_s = b̄ + R (a_j - ā)``, ``theta_s = psi_j + phi``. Its error is
+    ``S δx_j + T_j γ``: ``δx_j`` the member's local-topology error (covariance blocks of
+    ``topo.info^-1``), ``γ = (δphi, δā, δb̄)`` the errors of the five superimposition
+    parameters, linear in every local-topology error (rows ``G_C``) and in every
+    preliminary pose error (``G_u``; landmarks and the home base are exact). The local
+    topology uses the readings only, so its errors are independent of the prior's.
+    ``cov γ = G_C H^-1 G_C^T + sum_j G_u,j P_u,j G_u,j^T`` and ``cov(δx_j, γ)`` come from
+    one solve with five right-hand sides.
+
+    Parameters
+    ----------
+    src, dst, w : (m + k, 2), (m + k, 2), (m + k,)
+        Superimposition inputs (members first, then landmark points).
+    offsets, wh : (m,)
+        Heading correspondences ``Δ_h`` and their weights (members).
+    Pu : (m, 3, 3)
+        Preliminary covariances.
+
+    Returns
+    -------
+    Ps : (m, 3, 3)
+        Covariance of each member's superimposed pose.
+    Cus : (m, 3, 3)
+        ``E[δu_j δs_j^T]``, preliminary against superimposed errors.
+    """
+    m = len(topo.X)
+    layout = topo.layout
+    phi = sup.phi
+    R = rot2(phi)
+    c, s = np.cos(phi), np.sin(phi)
+    ac = src - sup.abar
+    bc = dst - sup.bbar
+    # d phi / d a_i and d phi / d b_i (before the weight and the 1 / norm).
+    gA = c * np.column_stack([bc[:, 1], -bc[:, 0]]) - s * bc
+    gB = c * np.column_stack([-ac[:, 1], ac[:, 0]]) - s * ac
+    ch = wh * np.cos(phi - offsets) / sup.norm
+    G = np.zeros((5, layout.n_var))
+    cols_p = np.vstack([layout.pose_cols[:, :2], layout.point_cols])  # (m + k, 2)
+    ok = cols_p >= 0
+    np.add.at(G[0], cols_p[ok], ((w[:, None] * gA) / sup.norm)[ok])
+    np.add.at(G[1], cols_p[:, 0][ok[:, 0]], (w / sup.total)[ok[:, 0]])
+    np.add.at(G[2], cols_p[:, 1][ok[:, 1]], (w / sup.total)[ok[:, 1]])
+    ch_cols = layout.pose_cols[:, 2]
+    okh = ch_cols >= 0
+    np.add.at(G[0], ch_cols[okh], -ch[okh])
+    Gu = np.zeros((m, 5, 3))
+    Gu[:, 0, :2] = w[:m, None] * gB[:m] / sup.norm
+    Gu[:, 0, 2] = ch
+    Gu[:, 3, 0] = Gu[:, 4, 1] = w[:m] / sup.total
+    if layout.n_var:
+        Y = np.asarray(_factor_solve(topo.info, np.ascontiguousarray(G.T)))  # (n_var, 5)
+        cov_g = G @ Y
+    else:
+        Y = np.zeros((0, 5))
+        cov_g = np.zeros((5, 5))
+    Cu_g = Pu @ Gu.transpose(0, 2, 1)  # (m, 3, 5): cov(δu_j, γ)
+    cov_g = cov_g + np.einsum("jai,jib->ab", Gu, Cu_g)
+    # cov(δx_j, γ): rows of Y at the member's columns (the gauge is fixed: zero).
+    pc = layout.pose_cols
+    Cx_g = np.where((pc >= 0)[:, :, None], Y[np.where(pc >= 0, pc, 0)], 0.0)  # (m, 3, 5)
+    S = np.eye(3)
+    S[:2, :2] = R
+    T = np.zeros((m, 3, 5))
+    T[:, :2, 0] = (R @ _PERP @ ac[:m].T).T
+    T[:, 2, 0] = 1.0
+    T[:, :2, 1:3] = -R
+    T[:, :2, 3:5] = np.eye(2)
+    cross = S @ Cx_g @ T.transpose(0, 2, 1)
+    Ps = S @ topo.cov_X @ S.T + T @ cov_g @ T.transpose(0, 2, 1) + cross
+    Ps = Ps + cross.transpose(0, 2, 1)
+    Cus = Cu_g @ T.transpose(0, 2, 1)
+    return 0.5 * (Ps + Ps.transpose(0, 2, 1)), Cus
 
 
 def _components(prep: Prepared) -> tuple[int, NDArray[np.int64]]:
@@ -170,24 +369,23 @@ def localize_paper(
     Returns
     -------
     Estimate
-        ``cov`` is ``diag(λ, λ, var_theta)`` per member, ``λ`` the per-coordinate variance
-        of the fused position; ``cost`` the summed topology cost.
+        ``cov`` the first-order covariance of each fused pose (all error sources, see the
+        module docstring); ``cost`` the summed topology cost.
     """
     n = len(prior.X_GM)
     prep = prepare(measurements, n, world, sensing, members)
     part, m, nl = prep.part, len(prep.part), len(prep.landmarks)
     Xu = prior.X_GM[part].copy()
     Pu = floor_cov(prior.cov[part], params)
-    lam_u = np.stack(
-        [0.5 * (Pu[:, 0, 0] + Pu[:, 1, 1]), Pu[:, 2, 2]], axis=1
-    )  # per-coordinate position variance, heading variance
     if prep.home >= 0:
         Xu[prep.home] = 0.0
-        lam_u[prep.home] = EXACT_VARIANCE
+        Pu[prep.home] = EXACT_VARIANCE * np.eye(3)
+    # Per-coordinate position variance and heading variance (the paper's scalar λ_u).
+    lam_u = np.stack([0.5 * (Pu[:, 0, 0] + Pu[:, 1, 1]), Pu[:, 2, 2]], axis=1)
     p_map = world.p_GL[prep.landmarks] if nl else np.zeros((0, 2))
 
     X_out = Xu.copy()
-    lam_out = lam_u.copy()
+    P_out = Pu.copy()
     loc = np.zeros(m, dtype=bool)
     total_cost, total_it = 0.0, 0
     n_comp, labels = _components(prep)
@@ -214,54 +412,51 @@ def localize_paper(
                        pose_local[np.where(is_pt, 0, tq)])  # fmt: skip
         sub = Graph(pose_local[g.obs[sel]], tgt, g.distance[sel], g.bearing[sel],
                     g.sigma_d[sel], g.sigma_b[sel])  # fmt: skip
-        X_Gg = Xu[gauge]
-        X_gG = invert(X_Gg)
+        X_gG = invert(Xu[gauge])
         X_init = compose(X_gG, Xu[poses])
         Q_init = transform_points(X_gG, p_map[pts]) if len(pts) else np.zeros((0, 2))
-        gl = int(pose_local[gauge])
-        X_C, Q_C, cov_X, cov_Q, cost, it = local_topology(
-            sub, X_init, Q_init, gl, lam_u[poses], params
-        )
-        total_cost += cost
-        total_it += it
-        lam_p = 0.5 * (cov_X[:, 0, 0] + cov_X[:, 1, 1])
-        lam_pq = 0.5 * (cov_Q[:, 0, 0] + cov_Q[:, 1, 1])
-        # Superimposition onto the preliminary estimate and the landmark map (B.B).
-        src = np.vstack([X_C[:, :2], Q_C])
+        topo = local_topology(sub, X_init, Q_init, int(pose_local[gauge]), lam_u[poses], params)
+        total_cost += topo.cost
+        total_it += topo.iterations
+        lam_p = 0.5 * (topo.cov_X[:, 0, 0] + topo.cov_X[:, 1, 1])
+        lam_pq = 0.5 * (topo.cov_Q[:, 0, 0] + topo.cov_Q[:, 1, 1])
+        # Superimposition onto the preliminary estimate and the landmark map (B.B), with
+        # the heading correspondences of the members that have a heading reading.
+        src = np.vstack([topo.X[:, :2], topo.Q])
         dst = np.vstack([Xu[poses, :2], p_map[pts]])
-        var = np.concatenate([lam_u[poses, 0] + lam_p, lam_pq + 0.0])
+        var = np.concatenate([lam_u[poses, 0] + lam_p, lam_pq])
         w = 1.0 / np.maximum(var, EXACT_VARIANCE)
-        phi, t, var_t, var_phi = weighted_procrustes(src, dst, w)
-        R = rot2(phi)
-        p_s = X_C[:, :2] @ R.T + t
-        abar = (w @ src) / w.sum()
-        r2 = ((X_C[:, :2] - abar) ** 2).sum(axis=1)
-        lam_s = lam_p + var_t + var_phi * r2
-        th_s = wrap_angle(X_C[:, 2] + phi)
-        lam_ths = cov_X[:, 2, 2] + var_phi
-        # Final: inverse-uncertainty weighted average with the preliminary estimate.
-        wu = 1.0 / lam_u[poses, 0]
-        ws = 1.0 / np.maximum(lam_s, EXACT_VARIANCE)
-        p_f = (wu[:, None] * Xu[poses, :2] + ws[:, None] * p_s) / (wu + ws)[:, None]
-        # Headings: the local ones rotated into G (mutual bearings); a member that observes
-        # nothing has no heading reading and keeps its preliminary heading.
         observes = np.zeros(len(poses), dtype=bool)
         observes[sub.obs] = True
-        th_f = np.where(observes, th_s, Xu[poses, 2])
-        lam_th = np.where(observes, lam_ths, lam_u[poses, 1])
-        X_out[poses, :2] = p_f
-        X_out[poses, 2] = th_f
-        lam_out[poses, 0] = 1.0 / (wu + ws)
-        lam_out[poses, 1] = lam_th
+        observes[pose_local[gauge]] = True  # its local heading is exact by definition
+        offsets = wrap_angle(Xu[poses, 2] - topo.X[:, 2])
+        var_h = np.maximum(Pu[poses, 2, 2] + topo.cov_X[:, 2, 2], EXACT_VARIANCE)
+        wh = np.where(observes, 1.0 / var_h, 0.0)
+        sup = superimpose(src, dst, w, offsets, wh)
+        R = rot2(sup.phi)
+        Xs = np.column_stack(
+            [(topo.X[:, :2] - sup.abar) @ R.T + sup.bbar, wrap_angle(topo.X[:, 2] + sup.phi)]
+        )
+        Ps, Cus = _propagate(topo, sup, src, dst, w, offsets, wh, Pu[poses])
+        # Final: the best linear combination of the preliminary and superimposed poses
+        # (correlated through the superimposition): x_u + K (x_s - x_u).
+        Pk = Pu[poses]
+        D = Pk + Ps - Cus - Cus.transpose(0, 2, 1)
+        K = np.linalg.solve(D, (Pk - Cus).transpose(0, 2, 1)).transpose(0, 2, 1)
+        innov = Xs - Xu[poses]
+        innov[:, 2] = wrap_angle(innov[:, 2])
+        X_out[poses] = Xu[poses] + np.einsum("kij,kj->ki", K, innov)
+        IK = np.eye(3) - K
+        KC = IK @ Cus @ K.transpose(0, 2, 1)
+        Pf = IK @ Pk @ IK.transpose(0, 2, 1) + K @ Ps @ K.transpose(0, 2, 1) + KC
+        Pf = Pf + KC.transpose(0, 2, 1)
+        P_out[poses] = 0.5 * (Pf + Pf.transpose(0, 2, 1))
         loc[poses] = has_home or len(pts) > 0
 
     X = prior.X_GM.copy()
     cov = prior.cov.copy()
     X[part] = X_out
-    C = np.zeros((m, 3, 3))
-    C[:, 0, 0] = C[:, 1, 1] = lam_out[:, 0]
-    C[:, 2, 2] = lam_out[:, 1]
-    cov[part] = C
+    cov[part] = P_out
     localized = np.zeros(n, dtype=bool)
     localized[part] = loc
     if prep.home >= 0:
