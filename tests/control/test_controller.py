@@ -220,11 +220,15 @@ def test_stages_move_the_right_members_with_the_active_tether_tags(fig11) -> Non
         assert set(c.members[guarded].tolist()) <= sensors
         assert np.all(c.guard_distance[guarded] < setup.sensing.sensing_range)
     assert seen_stages == {"tether", "initial", "correction"}
-    # The robots' initial motion is one command per configuration, to C_i (robot k to row k).
+    # The robots' initial motion is one driving command per configuration, to C_i (robot k
+    # to row k); a turn in place toward the goal (face_goals: distance 0) may precede it.
     for i in range(1, len(plan.configurations)):
-        moves = [c for c in sim.commands() if c.configuration == i and c.stage == "initial"
-                 and robots <= set(c.members.tolist())]  # fmt: skip
+        initial = [c for c in sim.commands() if c.configuration == i and c.stage == "initial"]
+        moves = [c for c in initial if robots <= set(c.members[c.distance > 0].tolist())]
         assert len(moves) == 1
+        turns = [c for c in initial if robots & set(c.members.tolist()) and c not in moves]
+        for c in turns:
+            assert np.all(c.distance[np.isin(c.members, list(robots))] == 0.0)
 
 
 def test_sensor_feedback_keeps_tethers_connected_open_loop_placement_does_not(fig11) -> None:
