@@ -293,8 +293,23 @@ class _BandSystem:
 
 
 def _factor_solve(A: FloatArray | sp.csc_matrix, b: FloatArray) -> FloatArray:
+    """``A^-1 b`` for a symmetric positive definite ``A``.
+
+    Dense, or sparse: banded Cholesky after reverse Cuthill-McKee (SuperLU if the band is too
+    wide or the Cholesky fails).
+    """
     if isinstance(A, np.ndarray):
         return np.asarray(np.linalg.solve(A, b), dtype=float)
+    band = _BandSystem(A)
+    if band.ok:
+        try:
+            return band.solve(np.asarray(b, dtype=float), np.zeros(A.shape[0]))
+        except np.linalg.LinAlgError:
+            pass
+    return _lu_solve(A, b)
+
+
+def _lu_solve(A: sp.csc_matrix, b: FloatArray) -> FloatArray:
     lu = splu(
         A,
         permc_spec="MMD_AT_PLUS_A",
@@ -313,7 +328,7 @@ def _sparse_step(
             return band.solve(g, shift)
         except np.linalg.LinAlgError:
             pass  # not numerically positive definite: let the LU decide
-    return _factor_solve((H + sp.diags(shift, format="csc")).tocsc(), g)
+    return _lu_solve((H + sp.diags(shift, format="csc")).tocsc(), g)
 
 
 def _apply(
