@@ -10,7 +10,7 @@ compete for memory bandwidth and with anything else running). Then the study its
 the Monte Carlo runner: ``runs`` trials with 2 jobs, and the speed-up over 1 job on a subset.
 Prints; never asserts.
 
-    python benchmarks/bench_trial.py [--quick] [--runs 500] [--speedup-runs 100]
+    python benchmarks/bench_trial.py [--quick] [--runs 500] [--speedup-runs N]
 """
 
 from __future__ import annotations
@@ -111,21 +111,26 @@ def study(runs: int, jobs: int, estimator: str | None) -> dict[str, Any]:
             "wall_s": wall, "trials_per_s": runs / wall, "p_m": rows}  # fmt: skip
 
 
-def run(quick: bool = False, runs: int = 500, speedup_runs: int = 100) -> dict[str, Any]:
-    """All measurements of this module, as a JSON-ready dict."""
+def run(quick: bool = False, runs: int = 500, speedup_runs: int | None = None) -> dict[str, Any]:
+    """All measurements of this module, as a JSON-ready dict.
+
+    ``runs`` trials of the study with open loop + tether (``paper``) with 2 jobs and
+    ``speedup_runs`` (default: the same ``runs``) with 1 and 2 jobs for the speed-up; then the
+    default study (both estimators) with 2 jobs.
+    """
     n_split = 6 if quick else 20
     if quick:
         runs, speedup_runs = 40, 20
+    sub = runs if speedup_runs is None else speedup_runs
     out: dict[str, Any] = {"cores": os.cpu_count(), "trial": trial_split(n_split)}
-    studies = {}
-    for est in ("paper", None):  # both strategies (one estimator); the default study (both)
-        key = "paper" if est else "both_estimators"
-        s2 = study(runs, 2, est)
-        s2_sub = study(speedup_runs, 2, est)
-        s1_sub = study(speedup_runs, 1, est)
-        studies[key] = {"jobs2": s2, "subset_jobs2": s2_sub, "subset_jobs1": s1_sub,
-                        "speedup_2_over_1": s1_sub["wall_s"] / s2_sub["wall_s"]}  # fmt: skip
-    out["study"] = studies
+    s2 = study(runs, 2, "paper")
+    s1_sub = study(sub, 1, "paper")
+    s2_sub = s2 if sub == runs else study(sub, 2, "paper")
+    out["study"] = {
+        "paper": {"jobs2": s2, "subset_jobs2": s2_sub, "subset_jobs1": s1_sub,
+                  "speedup_2_over_1": s1_sub["wall_s"] / s2_sub["wall_s"]},
+        "both_estimators": {"jobs2": study(runs, 2, None)},
+    }  # fmt: skip
     return out
 
 
@@ -138,20 +143,25 @@ def report(res: dict[str, Any]) -> None:
               f"per trial ({s['per_trial_cpu_s']:.3f} s CPU), {s['trials_per_s']:.2f} trials/s; "
               f"by stage [ms]: {stages}")  # fmt: skip
     print(f"  two jobs / serial throughput: {tr['speedup']:.2f}x")
-    for st in res["study"].values():
-        s2 = st["jobs2"]
-        print(f"table1 study, {s2['runs']} runs, strategies open loop + tether ({s2['estimator']}),"
-              f" 2 jobs: {s2['wall_s']:.1f} s; speed-up 2 jobs over 1 on "
-              f"{st['subset_jobs1']['runs']} runs: {st['speedup_2_over_1']:.2f}x "
-              f"({st['subset_jobs1']['wall_s']:.1f} s -> {st['subset_jobs2']['wall_s']:.1f} s); "
-              f"p_m {', '.join(f'{k} {v:.3f}' for k, v in s2['p_m'].items())}")  # fmt: skip
+    st = res["study"]["paper"]
+    s2 = st["jobs2"]
+    print(f"table1 study, {s2['runs']} runs, open loop + tether (paper), 2 jobs: "
+          f"{s2['wall_s']:.1f} s; speed-up 2 jobs over 1 on {st['subset_jobs1']['runs']} runs: "
+          f"{st['speedup_2_over_1']:.2f}x ({st['subset_jobs1']['wall_s']:.1f} s -> "
+          f"{st['subset_jobs2']['wall_s']:.1f} s); p_m "
+          f"{', '.join(f'{k} {v:.3f}' for k, v in s2['p_m'].items())}")  # fmt: skip
+    b = res["study"]["both_estimators"]["jobs2"]
+    print(f"table1 study as `tetherswarm experiment table1` runs it (open loop + tether with "
+          f"both estimators), {b['runs']} runs, 2 jobs: {b['wall_s']:.1f} s; p_m "
+          f"{', '.join(f'{k} {v:.3f}' for k, v in b['p_m'].items())}")  # fmt: skip
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true")
     parser.add_argument("--runs", type=int, default=500)
-    parser.add_argument("--speedup-runs", type=int, default=100)
+    parser.add_argument("--speedup-runs", type=int, default=None,
+                        help="runs timed with 1 job for the speed-up (default: --runs)")
     a = parser.parse_args()
     report(run(a.quick, a.runs, a.speedup_runs))
 

@@ -145,7 +145,7 @@ def section_paths(quick: bool) -> dict[str, Any]:
     return bench_paths.run(quick)
 
 
-def section_table1(quick: bool, runs: int, speedup_runs: int) -> dict[str, Any]:
+def section_table1(quick: bool, runs: int, speedup_runs: int | None) -> dict[str, Any]:
     import bench_trial
 
     return bench_trial.run(quick, runs, speedup_runs)
@@ -209,9 +209,7 @@ def headline(results: dict[str, Any]) -> dict[str, Any]:
         h["table1_study_runs"] = st["jobs2"]["runs"]
         h["table1_500_runs_2_jobs_s"] = st["jobs2"]["wall_s"]
         h["table1_speedup_2_over_1_jobs"] = st["speedup_2_over_1"]
-        both = t["study"]["both_estimators"]
-        h["table1_both_estimators_2_jobs_s"] = both["jobs2"]["wall_s"]
-        h["table1_both_estimators_speedup"] = both["speedup_2_over_1"]
+        h["table1_both_estimators_2_jobs_s"] = t["study"]["both_estimators"]["jobs2"]["wall_s"]
     ls = results.get("large_swarm")
     if ls:
         h["large_swarm_run_s"] = ls["wall_s"]
@@ -239,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", nargs="+", choices=SECTIONS, help="run only these sections")
     parser.add_argument("--skip", nargs="+", choices=SECTIONS, default=[], help="skip these")
     parser.add_argument("--runs", type=int, default=500, help="table1 study runs (2 jobs)")
-    parser.add_argument("--speedup-runs", type=int, default=100,
-                        help="table1 runs timed with 1 and 2 jobs for the speed-up")  # fmt: skip
+    parser.add_argument("--speedup-runs", type=int, default=None,
+                        help="table1 runs timed with 1 job for the speed-up (default: --runs)")
     parser.add_argument("--out", type=Path, default=HERE / "results.json")
     args = parser.parse_args(argv)
     default = [s for s in SECTIONS if not (args.quick and s in QUICK_SKIPS)]

@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg as sla
+import scipy.sparse as sp
 import shapely
 from scipy.sparse.csgraph import connected_components
 
@@ -295,8 +296,6 @@ def _dense_reference(meas: Measurements, prior: Belief, world: World, sensing: S
         e[:, 2] = wrap_angle(e[:, 2])
         r_p = np.einsum("nij,nj->ni", W, e)
         cost = 0.5 * (r_d @ r_d + r_b @ r_b + (r_p * r_p).sum())
-        H = np.zeros((var + 1, var + 1))  # last row/column collects fixed coordinates
-        g = np.zeros(var + 1)
         tgt = np.concatenate([meas.target, np.zeros(len(meas.lm_observer), dtype=np.int64)])
         is_member = np.arange(len(o)) < n_in
         cols = np.stack(
@@ -309,17 +308,29 @@ def _dense_reference(meas: Measurements, prior: Belief, world: World, sensing: S
             ],
             axis=1,
         )
-        cols = np.where(cols < 0, var, cols)
         Jd = np.stack([-dx, -dy, 0 * dx, dx, dy], axis=1) / (rho * sd)[:, None]
         Jb = np.stack([dy, -dx, -(rho**2), -dy, dx], axis=1) / (rho**2 * sb)[:, None]
-        for Jr, r in ((Jd, r_d), (Jb, r_b)):
-            np.add.at(H, (cols[:, :, None], cols[:, None, :]), Jr[:, :, None] * Jr[:, None, :])
-            np.add.at(g, cols, Jr * r[:, None])
+        # Measurement Jacobian (2e, var), rows (distance, bearing) per reading; fixed
+        # coordinates (home base, landmarks: column -1) have no column.
+        e_rows = np.repeat(np.arange(len(o)), 5).reshape(-1, 5)
+        keep = cols >= 0
+        J = sp.coo_matrix(
+            (
+                np.concatenate([Jd[keep], Jb[keep]]),
+                (
+                    np.concatenate([2 * e_rows[keep], 2 * e_rows[keep] + 1]),
+                    np.concatenate([cols[keep], cols[keep]]),
+                ),
+            ),
+            shape=(2 * len(o), var),
+        ).tocsr()
+        r_m = np.stack([r_d, r_b], axis=1).reshape(-1)
+        H = (J.T @ J).toarray()
+        g = J.T @ r_m
         idx = np.arange(var).reshape(-1, 3)
-        WtW = np.einsum("nki,nkj->nij", W, W)
-        H[idx[:, :, None], idx[:, None, :]] += WtW
+        H[idx[:, :, None], idx[:, None, :]] += np.einsum("nki,nkj->nij", W, W)
         g[idx] += np.einsum("nki,nk->ni", W, r_p)
-        return cost, H[:var, :var], g[:var]
+        return cost, H, g
 
     X = Xbar.copy()
     X[HOME] = 0.0
