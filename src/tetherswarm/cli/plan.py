@@ -12,20 +12,12 @@ from rich.table import Table
 
 from tetherswarm.cli import app
 from tetherswarm.experiments.scenario import (
-    builtin_scenario_names,
-    builtin_scenario_path,
     load_scenario,
+    resolve_scenario_path,
 )
 from tetherswarm.planning.serialize import plan_to_dict, sensor_id
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
-
-
-def _resolve(file: str) -> str:
-    """Return the path as given, or the packaged scenario of that name if no such file."""
-    if not Path(file).exists() and file in builtin_scenario_names():
-        return str(builtin_scenario_path(file))
-    return file
 
 
 def plan_table(plan: Plan) -> Table:
@@ -67,7 +59,7 @@ def plan(
     ] = None,
 ) -> None:
     """Plan the tethers, sensor allocation and sensor paths of a scenario (offline stage)."""
-    sc = load_scenario(_resolve(scenario), overrides or ())
+    sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
     setup = sc.setup()
     result = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
     console = Console()

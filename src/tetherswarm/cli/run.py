@@ -19,9 +19,8 @@ from rich.table import Table
 from tetherswarm.cli import app
 from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
-    builtin_scenario_names,
-    builtin_scenario_path,
     load_scenario,
+    resolve_scenario_path,
 )
 from tetherswarm.experiments.single_run import RunResult, run_scenario
 
@@ -47,12 +46,6 @@ class Backend(StrEnum):
     sim = "sim"
     irsim = "irsim"
 
-
-def resolve_scenario(file: str) -> str:
-    """Return the path as given, or the packaged scenario of that name if no such file."""
-    if not Path(file).exists() and file in builtin_scenario_names():
-        return str(builtin_scenario_path(file))
-    return file
 
 
 def _mm(x: float | None) -> str:
@@ -137,7 +130,7 @@ def run(
 
     A run that cannot continue writes everything done up to then, then exits with status 2.
     """
-    sc = load_scenario(resolve_scenario(scenario), overrides or ())
+    sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
     setup = sc.setup()
     stopped: RunAborted | None = None
     try:

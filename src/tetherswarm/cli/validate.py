@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import typer
 
@@ -11,17 +9,9 @@ from tetherswarm.cli import app
 from tetherswarm.errors import ScenarioError
 from tetherswarm.experiments.scenario import (
     Scenario,
-    builtin_scenario_names,
-    builtin_scenario_path,
     load_scenario,
+    resolve_scenario_path,
 )
-
-
-def _resolve(file: str) -> str:
-    """Return the path as given, or the packaged scenario of that name if no such file."""
-    if not Path(file).exists() and file in builtin_scenario_names():
-        return str(builtin_scenario_path(file))
-    return file
 
 
 def _g(x: float) -> str:
@@ -152,7 +142,7 @@ def validate(
     invalid = 0
     for file in files:
         try:
-            scenario = load_scenario(_resolve(file), overrides)
+            scenario = load_scenario(resolve_scenario_path(file), overrides)
         except ScenarioError as exc:
             invalid += 1
             typer.echo(f"error: {exc}", err=True)

@@ -686,6 +686,17 @@ def builtin_scenario_path(name: str) -> Path:
     return Path(str(resources.files("tetherswarm") / "scenarios" / f"{name}.yaml"))
 
 
+def resolve_scenario_path(file: str) -> str:
+    """Return ``file`` as given, or the packaged scenario of that name if no such file exists.
+
+    >>> Path(resolve_scenario_path("fig11")).name
+    'fig11.yaml'
+    """
+    if not Path(file).exists() and file in builtin_scenario_names():
+        return str(builtin_scenario_path(file))
+    return file
+
+
 def load_scenario(path: str | os.PathLike[str], overrides: Sequence[str] = ()) -> Scenario:
     """Read, overlay and validate a scenario file.
 
