@@ -21,7 +21,9 @@ Sections (each also runs alone as its own script):
 - ``allocation``   ``allocation_gap.py`` (planning's allocation optimality gap), its output.
 
 Every figure is measured, none is asserted: machine load changes times, so each section
-records wall-clock and CPU seconds and the load average is stored with the results.
+records wall-clock and CPU seconds and the load average is stored with the results. BLAS
+runs one thread per process (``OPENBLAS_NUM_THREADS=1`` etc., unless already set): the
+study's parallelism is by processes, and the single-thread figures are the stable ones.
 """
 
 from __future__ import annotations
@@ -41,7 +43,16 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+#: One BLAS thread per process unless the caller chose otherwise (before numpy is imported,
+#: and inherited by the study's worker processes). With OpenBLAS's default of one thread
+#: per core, threads of concurrent processes (the 2-job study, other jobs on the machine)
+#: busy-wait on each other: measured here, that made a 1,000-member localization 6x slower
+#: in wall and CPU time and turned a log-log slope of 1.2 into 1.8.
+BLAS_THREAD_VARIABLES = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+for _name in BLAS_THREAD_VARIABLES:
+    os.environ.setdefault(_name, "1")
+
+import numpy as np  # noqa: E402
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -83,6 +94,7 @@ def machine() -> dict[str, Any]:
         "platform": platform.platform(),
         "cpu_count": os.cpu_count(),
         "load_average_start": list(os.getloadavg()),
+        "blas_threads": {v: os.environ.get(v) for v in BLAS_THREAD_VARIABLES},
     }
     for mod in ("numpy", "scipy", "shapely", "gtsam", "ompl"):
         try:
