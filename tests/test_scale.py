@@ -203,27 +203,30 @@ def _brute_chain_holds(X, chain, p_L, robots, geometry, r) -> bool:
     return bool(reached.all())
 
 
-def test_chain_holds_equals_brute_force():
+@pytest.mark.parametrize(
+    ("n_r", "radius0", "growth"),
+    [(120, 250.0, 40.0), (20, 120.0, 35.0)],  # a swarm searched by nearest candidates; all pairs
+)
+def test_chain_holds_equals_brute_force(n_r, radius0, growth):
     outcomes = set()
+    world = World.create(
+        (-1000.0, -1000.0, 1500.0, 1000.0),
+        obstacles=(
+            Obstacle(np.array([[250.0, -60.0], [300.0, -60.0], [300.0, 200.0], [250.0, 200.0]])),
+        ),
+    )
+    region = world.region(known_only=False)
     for seed in range(10):
         rng = np.random.default_rng(100 + seed)
-        world = World.create(
-            (-1000.0, -1000.0, 1500.0, 1000.0),
-            obstacles=(
-                Obstacle(
-                    np.array([[250.0, -60.0], [300.0, -60.0], [300.0, 200.0], [250.0, 200.0]])
-                ),
-            ),
-        )
-        n_r, n_s = 120, 4
+        n_s = 4
         # Sparser swarms as the seed grows, so that some robots are cut off in some seeds.
-        radius = 250.0 + 40.0 * seed
-        p_R = np.array([520.0, 0.0]) + random_topology(n_r, rng=rng, radius=radius, min_spacing=8.0)
+        p_R = np.array([520.0, 0.0]) + random_topology(
+            n_r, rng=rng, radius=radius0 + growth * seed, min_spacing=8.0
+        )
         p_S = np.column_stack([np.linspace(150.0, 450.0, n_s), rng.normal(-120.0, 20.0, n_s)])
         X = np.zeros((1 + n_r + n_s, 3))
         X[1 : 1 + n_r, :2] = p_R
         X[1 + n_r :, :2] = p_S
-        region = world.region(known_only=False)
         X[1:, :2][region.contains_interior(X[1:, :2])] += [0.0, 300.0]
         roster = Roster(n_r, n_s)
         sim = SimulatedSwarm(
