@@ -10,6 +10,8 @@ landmarks are at their known positions.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -30,16 +32,20 @@ from tetherswarm.world import World
 FloatArray = NDArray[np.float64]
 
 
-def fisher_information(
+def _information(
     X_GM: ArrayLike,
     measurements_pattern: Measurements,
     prior_cov: ArrayLike,
     world: World,
     sensing: SensingModel,
+    params: LocalizerParams | None,
     *,
-    params: LocalizerParams | None = None,
-) -> FloatArray:
-    """Fisher information ``(3(n-1), 3(n-1))`` over the poses of members ``1..n-1``."""
+    dense: bool | None,
+) -> tuple[Any, Layout]:
+    """Fisher information of the estimators' problem at ``X_GM`` and its variable layout.
+
+    ``dense=None`` picks a dense matrix for small problems, sparse otherwise.
+    """
     X = np.asarray(X_GM, dtype=float)
     n = len(X)
     params = LocalizerParams() if params is None else params
@@ -51,7 +57,24 @@ def fisher_information(
     layout = Layout.create(free, np.zeros(len(prep.landmarks), dtype=bool))
     Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
     r, rows, cols, vals, _ = linearize(X.copy(), Q, prep.graph, pri, layout)
-    H, _ = _normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), True)
+    use_dense = layout.n_var <= 240 if dense is None else dense
+    H, _ = _normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), use_dense)
+    return H, layout
+
+
+def fisher_information(
+    X_GM: ArrayLike,
+    measurements_pattern: Measurements,
+    prior_cov: ArrayLike,
+    world: World,
+    sensing: SensingModel,
+    *,
+    params: LocalizerParams | None = None,
+) -> FloatArray:
+    """Fisher information ``(3(n-1), 3(n-1))`` over the poses of members ``1..n-1``."""
+    H, _ = _information(
+        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=True
+    )
     return np.asarray(H)
 
 
@@ -85,17 +108,7 @@ def crlb(
     (n, 3, 3) ndarray
         Diagonal blocks of the inverse Fisher information; zero for the home base.
     """
-    X = np.asarray(X_GM, dtype=float)
-    n = len(X)
-    params = LocalizerParams() if params is None else params
-    prep = prepare(measurements_pattern, n, world, sensing, None)
-    free = np.ones(n, dtype=bool)
-    free[prep.home] = False
-    fidx = np.flatnonzero(free)
-    pri = GaussPrior.from_cov(fidx, X[fidx], floor_cov(np.asarray(prior_cov)[fidx], params))
-    layout = Layout.create(free, np.zeros(len(prep.landmarks), dtype=bool))
-    Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
-    r, rows, cols, vals, _ = linearize(X.copy(), Q, prep.graph, pri, layout)
-    dense = layout.n_var <= 240
-    H, _ = _normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), dense)
+    H, layout = _information(
+        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=None
+    )
     return marginal_blocks(H, layout.pose_cols)
