@@ -66,6 +66,33 @@ def tether_trial(
     return Trial(meas, prior, sim.truth_X_GM(), world, sensing, sim, float(gamma), p_goal)
 
 
+def first_order_terms(t: Trial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``M = H^-1``, the readings' information ``J`` and the prior gradient ``g`` at the truth.
+
+    The problem is the joint estimator's (default parameters: the exact motion prior, start
+    poses known, so the unknowns are the sensors' poses); ``g = D^T r_p`` with ``r_p`` the
+    prior residuals at the true poses and ``D`` their Jacobian.
+    """
+    from tetherswarm.estimation.joint import Layout, linearize, prepare, split_priors
+    from tetherswarm.estimation.types import LocalizerParams
+
+    n = len(t.truth)
+    prep = prepare(t.measurements, n, t.world, t.sensing, None)
+    free = np.ones(n, dtype=bool)
+    free[prep.home] = False
+    fidx = np.flatnonzero(free)
+    pri, motion, S = split_priors(t.prior, prep.part, fidx, None, LocalizerParams())
+    layout = Layout.create(free, np.zeros(len(prep.landmarks), bool), len(motion), ~motion.known)
+    Q = t.world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
+    r, rows, cols, vals, nm = linearize(t.truth.copy(), Q, prep.graph, pri, layout, motion, S)
+    A = np.zeros((len(r), layout.n_var))
+    A[rows, cols] = vals
+    H = A.T @ A
+    J_meas = A[:nm].T @ A[:nm]
+    g = A[nm:].T @ r[nm:]
+    return np.linalg.inv(H), J_meas, g
+
+
 def scaled_motion(factor: float) -> MotionModel:
     """The default motion noise with every coefficient scaled by ``factor``."""
     d = MotionNoise()
@@ -95,6 +122,16 @@ class Study:
         return self.localized.all(axis=1)
 
 
+def _params(name: str):
+    """Estimator settings by name: ``"paper"``, ``"joint"`` (exact motion prior) or
+    ``"joint-gaussian"`` (the joint estimator with the second-moment prior)."""
+    from tetherswarm.estimation.types import LocalizerParams
+
+    if name == "joint-gaussian":
+        return LocalizerParams(method="joint", motion_prior="gaussian")
+    return LocalizerParams(method=name)  # type: ignore[arg-type]
+
+
 def run_study(
     n_trials: int,
     seed: int,
@@ -109,8 +146,7 @@ def run_study(
     ``ml``: also run the joint estimator with a prior inflated 1e8 times (maximum
     likelihood from the readings alone) and the matching bound, under ``extra``.
     """
-    from tetherswarm.estimation.crlb import crlb, fisher_information
-    from tetherswarm.estimation.joint import floor_cov
+    from tetherswarm.estimation.crlb import crlb
     from tetherswarm.estimation.localization import localize
     from tetherswarm.estimation.types import LocalizerParams
     from tetherswarm.geometry.se2 import rot2, wrap_angle
@@ -124,7 +160,7 @@ def run_study(
         t = tether_trial(rng=np.random.default_rng(ss), **trial_kw)  # type: ignore[arg-type]
         R = rot2(-t.direction)
         for m in methods:
-            p = LocalizerParams(method=m)  # type: ignore[arg-type]
+            p = _params(m)
             est = localize(t.measurements, t.prior, t.world, t.sensing, p)
             e = est.X_GM[1:] - t.truth[1:]
             e[:, 2] = wrap_angle(e[:, 2])
@@ -143,22 +179,18 @@ def run_study(
             np.einsum("ki,ki->k", ep, np.linalg.solve(t.prior.cov[1:], ep[..., None])[..., 0])
         )
         if with_crlb:
-            bounds.append(crlb(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)[1:])
+            bounds.append(
+                crlb(t.truth, t.measurements, t.prior.cov, t.world, t.sensing, prior=t.prior)[1:]
+            )
             # Mean error the prior's own error causes through the MAP gain (linearised), and
             # the MAP's squared position error predicted to first order for this trial's
-            # prior error: M J M + (M P^-1 e)(M P^-1 e)^T, M = H^-1, J = H - P^-1 the
-            # readings' information (averaged over the reading noise only).
-            H = fisher_information(t.truth, t.measurements, t.prior.cov, t.world, t.sensing)
-            Pf = floor_cov(t.prior.cov[1:], LocalizerParams())
-            Pinv = np.linalg.inv(Pf)
-            g = np.einsum("kij,kj->ki", Pinv, ep).reshape(-1)
-            M = np.linalg.inv(H)
-            pred = (M @ g).reshape(-1, 3)
+            # prior error: M J M + (M g)(M g)^T, M = H^-1 at the truth, J the readings'
+            # information, g = D^T r_p the prior residuals' gradient at the truth (for a
+            # Gaussian prior P^-1 e; for the exact motion prior D^T z with the true draws z).
+            M, J_meas, g = first_order_terms(t)
+            pred = (M @ g)[: 3 * (len(t.truth) - 1)].reshape(-1, 3)
             extra["pred_bias"].append(np.column_stack([pred[:, :2] @ R.T, pred[:, 2]]))
-            Pinv_full = np.zeros_like(H)
-            for k in range(len(Pf)):
-                Pinv_full[3 * k : 3 * k + 3, 3 * k : 3 * k + 3] = Pinv[k]
-            MJM = np.diag(M @ (H - Pinv_full) @ M).reshape(-1, 3)
+            MJM = np.diag(M @ J_meas @ M)[: 3 * (len(t.truth) - 1)].reshape(-1, 3)
             extra["pred_se"].append(MJM[:, :2].sum(axis=1) + (pred[:, :2] ** 2).sum(axis=1))
         if ml:
             wide = Belief(t.prior.X_GM, t.prior.cov * 1e8, t.prior.moved)

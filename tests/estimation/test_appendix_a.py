@@ -45,6 +45,13 @@ def default_study() -> Study:
 
 
 @pytest.fixture(scope="module")
+def efficiency_study() -> Study:
+    """4,000 trials as ``default_study`` (another seed): joint, joint with the Gaussian prior,
+    paper; the bound; no maximum-likelihood run."""
+    return run_study(4000, 20223, methods=("joint", "joint-gaussian", "paper"))
+
+
+@pytest.fixture(scope="module")
 def consistent_study() -> Study:
     """600 trials as ``default_study``, motion noise x 0.05: the prior is nearly Gaussian
     there, no tether breaks, and the priors are informative enough that the estimators
@@ -103,39 +110,76 @@ def test_prior_is_consistent(default_study):
     assert np.all(np.abs(mean - 3.0) < half), (mean, half)
 
 
-def test_joint_is_efficient_at_the_default_noise(default_study):
-    """At the default noise the joint estimator is as good as its problem allows.
+def _ratio_ci(se: np.ndarray, bound: np.ndarray, level: float = 0.99) -> tuple[float, float]:
+    """``mean(se) / mean(bound)`` over trials and its ``level`` half-width (delta method)."""
+    n = len(se)
+    r = se.mean() / bound.mean()
+    cov = np.cov(se, bound) / n
+    g = np.array([1.0 / bound.mean(), -se.mean() / bound.mean() ** 2])
+    return float(r), float(stats.norm.ppf(0.5 + level / 2) * np.sqrt(g @ cov @ g))
 
-    - Readings only (prior inflated 1e8x: maximum likelihood): MSE within 10 % of its CRLB.
-    - With the dead-reckoned prior: MSE within 10 % of its first-order prediction from each
-      trial's actual prior error ``e``, ``E tr[M J M + (M P^-1 e)(M P^-1 e)^T]`` (``M = H^-1``
-      at the truth, ``J`` the readings' information): the MAP solver reaches the optimum
-      and its error is what the linearised problem says.
-    - Its reported covariance is consistent within ~15 % (NEES).
 
-    Not asserted: MSE within 10 % of the average per-trial CRLB ``tr (J + P^-1)^-1`` (the
-    report prints it: 1.16 at this seed, 1.08 at another). On connected tethers the
-    *predicted* MSE already exceeds that average (asserted, ~1.07): the readings' geometry
-    ``J`` depends on where the sensors really are, i.e. on their prior errors (a sensor that
-    strayed far has fewer, longer links), and connected trials are a selection on those
-    errors, so ``E[M P^-1 e e^T P^-1 M] > E[M P^-1 M]`` even with an exact prior covariance;
-    the average of per-trial bounds is then not a bound for a Bayesian estimator (the Van
-    Trees bound, from the averaged information, is lower). The rest is Monte Carlo noise,
-    about ±7 % (1 sigma) with ~460 connected trials. At 0.05x noise, where the prior
-    hardly interacts with the geometry, the ratio is asserted within 10 %
-    (``test_joint_attains_the_crlb``).
+def test_joint_attains_the_crlb_at_the_default_noise(default_study, efficiency_study):
+    """At the calibrated noise the joint estimator's MSE is the Cramér-Rao bound (±10 %).
+
+    The bound is that of the estimator's own problem: the exact motion prior (each sensor's
+    one command from its known start, weighed through the command's three standard-normal
+    draws) and the readings that exist, at the true poses. 4,000 trials (~1,900 connected):
+    the squared errors are heavy-tailed, so 1,000 trials (the default study) leave a 99 %
+    half-width of ~0.18 on the ratio (printed); 20,000 trials gave 0.981 ± 0.036
+    (docs/REPRODUCTION.md). Also: readings only (prior inflated 1e8x: maximum likelihood)
+    within 10 % of its bound, and the MSE within 10 % of its first-order prediction from
+    each trial's true draws, ``E tr[M J M + (M g)(M g)^T]`` (the solver reaches the optimum
+    and its error is what the linearised problem says).
     """
-    s = default_study
+    for name, s in (("1,000 trials", default_study), ("4,000 trials", efficiency_study)):
+        c = s.connected
+        assert s.crlb is not None
+        bound = np.trace(s.crlb[c][:, :, :2, :2], axis1=2, axis2=3)
+        r, h = _ratio_ci((s.dist["joint"][c] ** 2).sum(axis=1), bound.sum(axis=1))
+        print(f"\n[Appendix A, default noise, {name}] joint MSE/CRLB {r:.3f} ± {h:.3f} (99 %)")
+    s = efficiency_study
     c = s.connected
-    ml_se = s.extra["ml_se"][c]
-    ml_ratio = ml_se.sum(axis=1).mean() / s.extra["ml_crlb"][c].sum(axis=1).mean()
-    assert abs(ml_ratio - 1.0) < 0.1, ml_ratio
-    se = s.dist["joint"][c] ** 2
-    pred = s.extra["pred_se"][c]
-    assert abs(se.sum(axis=1).mean() / pred.sum(axis=1).mean() - 1.0) < 0.1
     assert s.crlb is not None
     bound = np.trace(s.crlb[c][:, :, :2, :2], axis1=2, axis2=3)
-    assert pred.sum(axis=1).mean() > bound.sum(axis=1).mean()
+    se = s.dist["joint"][c] ** 2
+    ratio = se.sum(axis=1).mean() / bound.sum(axis=1).mean()
+    assert abs(ratio - 1.0) < 0.1, ratio
+    per_node = se.mean(axis=0) / bound.mean(axis=0)
+    assert np.all(np.abs(per_node - 1.0) < 0.15), per_node
+    pred = s.extra["pred_se"][c]
+    assert abs(se.sum(axis=1).mean() / pred.sum(axis=1).mean() - 1.0) < 0.1
+    d = default_study
+    cd = d.connected
+    ml_ratio = d.extra["ml_se"][cd].sum(axis=1).mean() / d.extra["ml_crlb"][cd].sum(axis=1).mean()
+    assert abs(ml_ratio - 1.0) < 0.1, ml_ratio
+
+
+def test_exact_motion_prior_beats_the_gaussian_one(efficiency_study):
+    """Same trials, paired: weighing the dead-reckoned prior by its second moments only (a
+    Gaussian about the mean) costs MSE; the exact prior is significantly better (99 %)."""
+    s = efficiency_study
+    c = s.connected
+    diff = (s.dist["joint-gaussian"][c] ** 2).sum(axis=1) - (s.dist["joint"][c] ** 2).sum(axis=1)
+    m, _, lo, hi = mean_ci(diff)
+    gain = m / (s.dist["joint"][c] ** 2).sum(axis=1).mean()
+    print(f"\n[Appendix A] Gaussian-prior minus exact-prior squared error {m:.1f} mm^2 "
+          f"[{lo:.1f}, {hi:.1f}] ({100 * gain:.1f} % of the exact prior's MSE)")  # fmt: skip
+    assert lo > 0.0
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_estimators_are_unbiased_at_the_default_noise(efficiency_study, method):
+    """Along-track, cross-track and heading mean errors of connected tethers: within the
+    family-wise 99 % band at every node (4,000 trials). The paper estimator, the joint
+    estimator's Gaussian fallback and the CRLB's prior all centre the dead-reckoned prior at
+    its exact mean (``Belief.centred``): about the nominal pose they were biased along-track
+    by the dead-reckoning shortfall (0.1-0.7 mm, up to 7 standard errors here).
+    """
+    s = efficiency_study
+    e = s.err[method][s.connected]
+    mean, half = _band(e, family=e.shape[1] * 3)
+    assert np.all(np.abs(mean) < half), (mean, half)
 
 
 @pytest.mark.parametrize("method", METHODS)
@@ -201,18 +245,17 @@ def test_joint_attains_the_crlb(consistent_study):
 @pytest.mark.slow
 @pytest.mark.parametrize("method", METHODS)
 def test_estimators_are_unbiased_with_a_consistent_prior(consistent_study, method):
-    """Cross-track and heading mean errors within the family-wise 99 % band; along-track no
-    more biased than the prior itself (dead reckoning overshoots the true mean along-track by
-    ``d sigma^2 / 2``, a second-order bias of the prior mean that the estimators inherit: with
-    the tiny along-track prior variance of this noise it is statistically visible, ~0.05 mm).
+    """Along-track, cross-track and heading mean errors within the family-wise 99 % band.
+
+    At this noise the along-track prior variance is tiny, so a prior weighed about the
+    nominal pose instead of its mean (dead reckoning overshoots the true mean along-track by
+    ``d sigma^2 / 2``) showed up as a bias of ~0.05 mm; the priors are now centred
+    (``Belief.centred``) or exact (the joint estimator's motion prior).
     """
     s = consistent_study
     e = s.err[method]
-    mean, half = _band(e[:, :, 1:], family=e.shape[1] * 3)
+    mean, half = _band(e, family=e.shape[1] * 3)
     assert np.all(np.abs(mean) < half), (mean, half)
-    along, half_a = _band(e[:, :, 0], family=e.shape[1] * 3)
-    prior_along = s.prior_err_tf[:, :, 0].mean(axis=0)
-    assert np.all(np.abs(along) < np.abs(prior_along) + half_a), (along, prior_along, half_a)
 
 
 @pytest.mark.slow
@@ -246,8 +289,9 @@ def test_landmark_connectivity_grows_faster():
 
     The home-base sensor measures bearings in a known frame; a landmark does not measure, so
     the tether's rotation about it is left to the members' priors: the error grows faster.
-    A larger landmark variance raises the bound, but only a little: the rotation about the
-    landmark is the members' priors' business, not the landmark's noise (paired trials).
+    A larger landmark variance raises the bound and the error, but only by ~1 %: the rotation
+    about the landmark is the members' priors' business, not the landmark's noise (paired
+    trials; the paper shows a clear growth, which we do not reproduce).
     """
     n = 200
     studies = {"L0": run_study(n, 77, methods=("joint",), with_crlb=False)}
@@ -262,8 +306,8 @@ def test_landmark_connectivity_grows_faster():
         print(f"  {k}: mean error per node {s.dist['joint'].mean(axis=0).round(2).tolist()}")
     assert slopes["L1x1"][0] - slopes["L0"][0] > 3 * np.hypot(slopes["L1x1"][1], slopes["L0"][1])
     # Paired (same seeds, hence the same true poses): a larger landmark variance can only
-    # lower the information, so the bound grows; it grows little, and the measured errors of
-    # L1 x1, x2, x3 do not differ significantly at this sample size (printed).
+    # lower the information, so the bound grows; it grows little (~1 %), and so do the
+    # measured errors of L1 x1 -> x3 (paired difference printed, ~1 % of the error).
     tr = {k: np.trace(s.crlb[:, :, :2, :2], axis1=2, axis2=3).sum(axis=1)  # type: ignore[index]
           for k, s in studies.items() if k != "L0"}  # fmt: skip
     assert np.all(tr["L1x2"] >= tr["L1x1"] - 1e-9)

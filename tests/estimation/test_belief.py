@@ -234,3 +234,35 @@ def test_gaussian_start_matches_the_simulator() -> None:
     Li = np.linalg.inv(np.linalg.cholesky(belief.cov[1]))
     eig = np.linalg.eigvalsh(Li @ (e.T @ e / n) @ Li.T)
     assert np.all(np.abs(eig - 1.0) <= 0.10), eig
+
+
+def test_last_move_records_one_command_from_a_gaussian_belief() -> None:
+    """The record holds exactly while a member made one command since its belief was Gaussian."""
+    motion = MotionModel()
+    b0 = Belief.exact([[0.0, 0.0, 0.0], [10.0, 0.0, 0.3], [20.0, 0.0, -0.2], [30.0, 5.0, 1.0]])
+    b1 = propagate(b0, executed([1, 2], [0.5, -0.4], [40.0, 60.0]), motion)
+    lm = b1.last_move
+    assert lm is not None
+    assert lm.valid.tolist() == [False, True, True, False]
+    np.testing.assert_array_equal(lm.start_X_GM[[1, 2]], b0.X_GM[[1, 2]])
+    np.testing.assert_array_equal(lm.start_cov[[1, 2]], 0.0)
+    np.testing.assert_array_equal(lm.turn[[1, 2]], [0.5, -0.4])
+    np.testing.assert_array_equal(lm.distance[[1, 2]], [40.0, 60.0])
+    np.testing.assert_allclose(lm.sigma_turn[[1, 2]], motion.turn_sigma([0.5, -0.4]))
+    # A second command before a fix: no longer one command from a Gaussian start.
+    b2 = propagate(b1, executed([2, 3], [0.1, 0.2], [30.0, 30.0]), motion)
+    assert b2.last_move is not None and b2.last_move.valid.tolist() == [False, True, False, True]
+    # A fix (replace) clears the record; the next command starts from the estimate.
+    cov = np.diag([4.0, 9.0, 1e-3])
+    b3 = b2.replace([2], [[50.0, 20.0, 0.1]], [cov])
+    assert b3.last_move is not None and not b3.last_move.valid[2]
+    b4 = propagate(b3, executed([2], [0.2], [25.0]), motion)
+    assert b4.last_move is not None and b4.last_move.valid[2]
+    np.testing.assert_array_equal(b4.last_move.start_X_GM[2], [50.0, 20.0, 0.1])
+    np.testing.assert_array_equal(b4.last_move.start_cov[2], cov)
+    # A turn on the spot adds Gaussian heading noise only: the next command still qualifies,
+    # from the turned belief.
+    b5 = propagate(b0, executed([1], [0.7], [0.0]), motion)
+    b6 = propagate(b5, executed([1], [0.1], [30.0]), motion)
+    assert b6.last_move is not None and b6.last_move.valid[1]
+    np.testing.assert_array_equal(b6.last_move.start_cov[1], b5.cov[1])

@@ -1,13 +1,20 @@
+import re
+
 import numpy as np
 import pytest
+from scipy.optimize import least_squares
 
-from tetherswarm.control.interfaces import Measurements
-from tetherswarm.estimation.belief import Belief
+from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
+from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.crlb import crlb
+from tetherswarm.estimation.joint import GaussPrior, Layout, linearize, prepare
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
+from tetherswarm.simulation import SimulatedSwarm
+from tetherswarm.world import World
 
 from .teams import grid_team
 
@@ -176,3 +183,142 @@ def test_mutual_bearing_identity(method):
             assert abs(wrap_angle(pred - est.X_GM[j, 2])) < 1e-5
             checked += 1
     assert checked > 50
+
+
+# --------------------------------------------------------------------------------------
+# The exact motion prior (one command from a Gaussian start, weighed in noise space)
+# --------------------------------------------------------------------------------------
+def _moved_team(seed: int, start_sd: tuple[float, float] | None):
+    """Four sensors, one command each from a start belief; then the readings.
+
+    ``start_sd=None``: the start is known exactly; else the start belief is the true start
+    plus Gaussian noise of these standard deviations (position [mm], heading [rad]).
+    """
+    rng = np.random.default_rng(seed)
+    world = World.create((-1000, -1000, 1000, 1000))
+    roster = Roster(n_robots=0, n_sensors=4)
+    X0 = np.zeros((5, 3))
+    X0[1:, :2] = rng.uniform(-60, 60, (4, 2))
+    X0[1:, 2] = rng.uniform(-np.pi, np.pi, 4)
+    motion, sensing = MotionModel(), SensingModel()
+    sim = SimulatedSwarm(world, roster, X0, motion=motion, sensing=sensing, rng=rng)
+    if start_sd is None:
+        start = Belief.exact(X0)
+    else:
+        sd = np.array([start_sd[0], start_sd[0], start_sd[1]])
+        Xb = X0.copy()
+        Xb[1:] += rng.normal(size=(4, 3)) * sd
+        cov = np.tile(np.diag(sd**2), (5, 1, 1))
+        cov[0] = 0.0
+        start = Belief(Xb, cov, np.zeros(5))
+    goals = np.column_stack([np.arange(1, 5) * 90.0, 30.0 * np.sin(np.arange(1, 5))])
+    turn, dist = command_to(start.X_GM[1:], goals)
+    executed = sim.execute(Commands(np.arange(1, 5), turn, dist))
+    prior = propagate(start, executed, motion)
+    return sim.sense(), prior, sim.truth_X_GM(), X0, world, sensing, motion
+
+
+@pytest.mark.parametrize("start_sd", [None, (3.0, 0.02)])
+def test_exact_motion_prior_optimum_equals_a_forward_parameterised_reference(start_sd):
+    """The joint optimum equals that of the same MAP problem written forward, over the start
+    poses and the noise draws (x = realise(S, command, z)), solved by scipy.
+
+    The estimator inverts the motion (command_noise) and solves over end poses; the
+    reference never inverts it, so agreement checks the inverse, its Jacobians and the
+    solver together.
+    """
+    meas, prior, _, _, world, sensing, motion = _moved_team(11, start_sd)
+    est = localize(meas, prior, world, sensing, JOINT)
+    assert est.localized.all()
+    lm = prior.last_move
+    assert lm is not None and lm.valid[1:].all()
+    prep = prepare(meas, 5, world, sensing, None)
+    free = np.ones(5, dtype=bool)
+    free[prep.home] = False
+    layout = Layout.create(free, np.zeros(0, dtype=bool))
+    start_known = start_sd is None
+    W = None
+    if not start_known:
+        W = np.linalg.inv(np.linalg.cholesky(lm.start_cov[1:]))
+
+    def poses(v):
+        S = lm.start_X_GM[1:].copy() if start_known else v[12:].reshape(4, 3)
+        z = v[:12].reshape(4, 3)
+        X = np.zeros((5, 3))
+        X[1:] = motion.realise(S, lm.turn[1:], lm.distance[1:], z)
+        return X, S, z
+
+    def residuals(v):
+        X, S, z = poses(v)
+        r_meas = linearize(X, np.zeros((0, 2)), prep.graph, GaussPrior.none(), layout)[0]
+        parts = [r_meas, z.reshape(-1)]
+        if W is not None:
+            e = S - lm.start_X_GM[1:]
+            e[:, 2] = wrap_angle(e[:, 2])
+            parts.append(np.einsum("aij,aj->ai", W, e).reshape(-1))
+        return np.concatenate(parts)
+
+    v0 = np.zeros(12) if start_known else np.concatenate([np.zeros(12), lm.start_X_GM[1:].ravel()])
+    ref = least_squares(residuals, v0, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    X_ref = poses(ref.x)[0]
+    e = est.X_GM[1:] - X_ref[1:]
+    e[:, 2] = wrap_angle(e[:, 2])
+    np.testing.assert_allclose(e[:, :2], 0.0, atol=1e-5)  # mm
+    np.testing.assert_allclose(e[:, 2], 0.0, atol=1e-8)  # rad
+    np.testing.assert_allclose(est.cost, ref.cost, rtol=1e-7)  # both: half the sum of squares
+
+
+def test_exact_motion_prior_bound_of_a_lone_member_is_the_linearised_motion():
+    """No readings, a known start: the bound is ``G G^T``, ``G = d realise / d z`` at the
+    true draws (the prior information ``D^T D`` with ``D = G^-1``), from finite differences
+    of the forward motion.
+    """
+    motion = MotionModel()
+    S = np.array([[0.0, 0.0, 0.0], [20.0, -10.0, 0.6]])
+    z = np.array([[0.0, 0.0, 0.0], [1.3, -0.7, 1.9]])
+    turn, dist = np.array([0.0, 0.9]), np.array([0.0, 420.0])
+    X = motion.realise(S, turn, dist, z)
+    X[0] = 0.0
+    ex = Executed(np.array([1]), turn[1:], dist[1:], np.zeros(1, bool), np.zeros(1, bool))
+    prior = propagate(Belief.exact(S), ex, motion)
+    none = Measurements.from_arrays([], [], [], [])
+    world = World.create((-1000, -1000, 1000, 1000))
+    bound = crlb(X, none, prior.cov, world, SensingModel(), prior=prior)[1]
+    G = np.zeros((3, 3))
+    for j in range(3):
+        h = 1e-6
+        zp, zm = z[1:].copy(), z[1:].copy()
+        zp[0, j] += h
+        zm[0, j] -= h
+        G[:, j] = (motion.realise(S[1:], turn[1:], dist[1:], zp)
+                   - motion.realise(S[1:], turn[1:], dist[1:], zm))[0] / (2 * h)  # fmt: skip
+    np.testing.assert_allclose(bound, G @ G.T, rtol=1e-6, atol=1e-9)
+    # The Gaussian prior's bound is the propagated second moments (floored) instead.
+    gauss = crlb(X, none, prior.cov, world, SensingModel())[1]
+    assert not np.allclose(gauss, bound, rtol=0.05)
+
+
+def test_exact_motion_prior_covariance_is_the_crlb_at_the_estimate():
+    """Identity, as for the Gaussian prior: the reported marginals are the inverse Fisher
+    information of the same (exact-prior) problem at the optimum."""
+    meas, prior, _, _, world, sensing, _ = _moved_team(12, None)
+    est = localize(meas, prior, world, sensing, JOINT)
+    bound = crlb(est.X_GM, meas, prior.cov, world, sensing, prior=prior)
+    np.testing.assert_allclose(bound, est.cov, rtol=1e-6, atol=1e-10)
+
+
+def test_gaussian_motion_prior_option_ignores_the_record():
+    """``motion_prior="gaussian"`` is the second-moment prior: the same estimate as a belief
+    without the record; the default uses the record and differs."""
+    meas, prior, _, _, world, sensing, _ = _moved_team(13, (3.0, 0.02))
+    gauss = LocalizerParams(method="joint", motion_prior="gaussian")
+    g = localize(meas, prior, world, sensing, gauss)
+    bare = Belief(prior.X_GM, prior.cov, prior.moved, prior.trig)
+    ref = localize(meas, bare, world, sensing, JOINT)
+    np.testing.assert_array_equal(g.X_GM, ref.X_GM)
+    np.testing.assert_array_equal(g.cov, ref.cov)
+    exact = localize(meas, prior, world, sensing, JOINT)
+    assert not np.allclose(exact.X_GM, g.X_GM)
+    msg = "LocalizerParams.motion_prior: must be 'exact' or 'gaussian', got 'banana'"
+    with pytest.raises(ValueError, match=re.escape(msg)):
+        LocalizerParams(method="joint", motion_prior="banana")  # type: ignore[arg-type]

@@ -1,4 +1,5 @@
 import copy
+import dataclasses
 
 import numpy as np
 import pytest
@@ -102,9 +103,15 @@ def test_non_participants_are_unchanged_and_ignored(method):
     # A non-participant's belief has no influence on the participants.
     X2 = prior.X_GM.copy()
     X2[out, :2] += 50.0
+    last = prior.last_move
+    assert last is not None
+    S2 = last.start_X_GM.copy()
+    S2[out, :2] -= 30.0
+    last2 = dataclasses.replace(last, start_X_GM=S2)
     est2 = localize(
-        meas, Belief(X2, prior.cov, prior.moved), world, sensing, params, members=members
-    )
+        meas, Belief(X2, prior.cov, prior.moved, prior.trig, last2), world, sensing, params,
+        members=members,
+    )  # fmt: skip
     np.testing.assert_allclose(est2.X_GM[[0, *members]], est.X_GM[[0, *members]], atol=1e-9)
 
 

@@ -12,7 +12,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tetherswarm.geometry.se2 import rot2, wrap_angle
-from tetherswarm.models.motion import MotionModel, MotionNoise, arc_integrals, command_to
+from tetherswarm.models.motion import (
+    MotionModel,
+    MotionNoise,
+    arc_integrals,
+    command_noise,
+    command_to,
+)
 
 coord = st.floats(-2000, 2000, allow_nan=False)
 heading = st.floats(-10, 10, allow_nan=False)
@@ -194,3 +200,60 @@ def test_noise_parameters_are_validated() -> None:
         MotionNoise(k_dist=-0.1)
     with pytest.raises(ValueError, match=r"^MotionNoise\.k_turn: must be >= 0, got nan$"):
         MotionNoise(k_turn=float("nan"))
+
+
+# --------------------------------------------------------------------------------------
+# The inverse: noise draws from the start and end poses (the exact motion prior)
+# --------------------------------------------------------------------------------------
+def _noise_args(m: MotionModel, turn: np.ndarray, distance: np.ndarray) -> tuple:
+    k = len(turn)
+    return (turn, distance, m.turn_sigma(turn), np.full(k, m.noise.k_dist),
+            np.full(k, m.noise.k_drift))  # fmt: skip
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.tuples(coord, coord, heading),
+    st.floats(-np.pi, np.pi),
+    st.floats(1.0, 1700.0),
+    st.tuples(*[st.floats(-3.0, 3.0)] * 3),
+)
+def test_command_noise_inverts_realise(X0, turn, distance, z) -> None:
+    """The draws recovered from the start and end poses are those that were drawn.
+
+    Distances up to 1,700 mm keep 3 sigma of drift below pi (EXACT_DRIFT_LIMIT's premise).
+    """
+    m = MotionModel()
+    S = np.array([X0])
+    t, d = np.array([turn]), np.array([distance])
+    X1 = m.realise(S, t, d, np.array([z]))
+    zz, _, _ = command_noise(S, X1, *_noise_args(m, t, d))
+    np.testing.assert_allclose(zz[0], z, atol=1e-6)
+    # ... and agree with the test's own inverse (recover_errors, written from the geometry).
+    e_turn, e_dist, drift = recover_errors(S, turn, distance, X1)
+    np.testing.assert_allclose(
+        [e_turn[0] / m.turn_sigma(t)[0], e_dist[0] / (m.noise.k_dist * distance),
+         drift[0] / (m.noise.k_drift * distance)], z, atol=1e-6,
+    )  # fmt: skip
+
+
+def test_command_noise_jacobians_match_finite_differences() -> None:
+    m = MotionModel()
+    rng = np.random.default_rng(5)
+    k = 40
+    S = np.column_stack([rng.uniform(-500, 500, (k, 2)), rng.uniform(-np.pi, np.pi, k)])
+    t, d = rng.uniform(-np.pi, np.pi, k), rng.uniform(5.0, 1500.0, k)
+    X = m.realise(S, t, d, rng.standard_normal((k, 3)))
+    args = _noise_args(m, t, d)
+    _, dz_s, dz_x = command_noise(S, X, *args)
+    for A, J, end in ((X, dz_x, True), (S, dz_s, False)):
+        num = np.zeros_like(J)
+        for j in range(3):
+            h = 1e-6 * np.maximum(1.0, np.abs(A[:, j]))
+            Ap, Am = A.copy(), A.copy()
+            Ap[:, j] += h
+            Am[:, j] -= h
+            zp = command_noise(S, Ap, *args)[0] if end else command_noise(Ap, X, *args)[0]
+            zm = command_noise(S, Am, *args)[0] if end else command_noise(Am, X, *args)[0]
+            num[:, :, j] = (zp - zm) / (2.0 * h[:, None])
+        np.testing.assert_allclose(J, num, rtol=1e-5, atol=1e-7)

@@ -35,6 +35,54 @@ def gaussian_trig_moments(cov: ArrayLike) -> ComplexArray:
 
 
 @dataclass(frozen=True, eq=False)
+class LastMove:
+    """The one command each member executed since its belief was last Gaussian.
+
+    A belief is Gaussian right after a localization (or when exact); one command later the
+    error of the end pose is a known function of the start pose's Gaussian error and the
+    command's three standard-normal draws (:func:`~tetherswarm.models.motion.command_noise`),
+    so an estimator can weigh the prior exactly, in noise space, instead of by its second
+    moments. ``valid (n,)`` marks the members for which this holds; a second command before
+    the next localization, or a reset by :meth:`Belief.replace`, clears it.
+
+    Parameters
+    ----------
+    start_X_GM, start_cov : (n, 3), (n, 3, 3) ndarrays
+        The Gaussian belief the command started from (mean pose, covariance).
+    turn, distance : (n,) ndarrays
+        The executed command: turn [rad], odometer distance [mm].
+    sigma_turn, k_dist, k_drift : (n,) ndarrays
+        The motion model's noise of that command (turn-error standard deviation [rad],
+        distance error per mm, drift per mm [rad/mm]).
+    valid : (n,) bool ndarray
+    """
+
+    start_X_GM: FloatArray
+    start_cov: FloatArray
+    turn: FloatArray
+    distance: FloatArray
+    sigma_turn: FloatArray
+    k_dist: FloatArray
+    k_drift: FloatArray
+    valid: NDArray[np.bool_]
+
+    @staticmethod
+    def empty(n: int) -> LastMove:
+        """No member has a recorded command."""
+        z = np.zeros(n)
+        return LastMove(np.zeros((n, 3)), np.zeros((n, 3, 3)), z, z, z, z, z, np.zeros(n, bool))
+
+    def cleared(self, members: ArrayLike) -> LastMove:
+        """Return the record with ``members`` marked not valid."""
+        valid = self.valid.copy()
+        valid[np.asarray(members, dtype=np.int64)] = False
+        return LastMove(
+            self.start_X_GM, self.start_cov, self.turn, self.distance, self.sigma_turn,
+            self.k_dist, self.k_drift, valid,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True, eq=False)
 class Belief:
     """Believed poses ``X_GM (n, 3)`` and their covariances ``cov (n, 3, 3)``.
 
@@ -46,12 +94,17 @@ class Belief:
     needs to stay exact, ``(E z, E[z e^{iδ}], E[z e^{-iδ}])`` with ``z = e_x + i e_y`` [mm]
     in G. ``None`` (or a member just replaced by an estimate): the errors are taken as
     zero-mean Gaussian with covariance ``cov`` (:func:`gaussian_trig_moments`).
+
+    ``last_move``, optional: the command each member made since its belief was last
+    Gaussian (:class:`LastMove`, kept by :func:`propagate`), for estimators that weigh the
+    motion prior exactly.
     """
 
     X_GM: FloatArray
     cov: FloatArray
     moved: FloatArray
     trig: ComplexArray | None = None
+    last_move: LastMove | None = None
 
     @staticmethod
     def exact(X_GM: ArrayLike) -> Belief:
@@ -68,6 +121,26 @@ class Belief:
     def trig_moments(self) -> ComplexArray:
         """:attr:`trig`, or its Gaussian value from :attr:`cov` when not kept."""
         return gaussian_trig_moments(self.cov) if self.trig is None else self.trig
+
+    def centred(self) -> tuple[FloatArray, FloatArray]:
+        """Mean poses ``(n, 3)`` of the belief and the covariances ``(n, 3, 3)`` about them.
+
+        ``X_GM`` is the nominal (dead-reckoned) pose, not the mean: a member whose turn went
+        wrong falls short of it, so the mean lies ``E z`` (:attr:`trig`) behind, and the
+        covariance about the mean is ``cov - E z E z^T`` (positions; the heading error has
+        zero mean). A Gaussian prior belongs at the mean: weighed about the nominal pose it
+        passes that along-track shortfall on to an estimate (measured on the Appendix A
+        tethers: 0.1-0.7 mm, up to 7 standard errors over 4,000 trials).
+        """
+        X = self.X_GM.copy()
+        P = self.cov.copy()
+        if self.trig is None:
+            return X, P
+        mu = self.trig[:, 0]
+        m = np.stack([mu.real, mu.imag], axis=1)
+        X[:, :2] += m
+        P[:, :2, :2] -= m[:, :, None] * m[:, None, :]
+        return X, P
 
     def replace(
         self, members: ArrayLike, X_GM: ArrayLike, cov: ArrayLike | None = None
@@ -89,7 +162,8 @@ class Belief:
         if self.trig is not None:
             trig = self.trig.copy()
             trig[m] = gaussian_trig_moments(P[m])
-        return Belief(X, P, moved, trig)
+        last = None if self.last_move is None else self.last_move.cleared(m)
+        return Belief(X, P, moved, trig, last)
 
 
 def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief:
@@ -178,5 +252,18 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
     trig = belief.trig_moments().copy()
     X[m], P[m] = X1, P1
     trig[m] = np.stack([mu1, K1, L1], axis=1)
+    # A member whose odometer was zero started from a Gaussian belief (exact, or an estimate;
+    # a turn on the spot adds Gaussian heading noise only): record this one command.
+    last = LastMove.empty(len(X)) if belief.last_move is None else belief.last_move
+    fresh = belief.moved[m] == 0.0
+    rec = LastMove(
+        last.start_X_GM.copy(), last.start_cov.copy(), last.turn.copy(), last.distance.copy(),
+        last.sigma_turn.copy(), last.k_dist.copy(), last.k_drift.copy(), last.valid.copy(),
+    )  # fmt: skip
+    rec.start_X_GM[m], rec.start_cov[m] = X0, P0
+    rec.turn[m], rec.distance[m] = turn, d
+    rec.sigma_turn[m] = np.sqrt(st2)
+    rec.k_dist[m], rec.k_drift[m] = motion.noise.k_dist, motion.noise.k_drift
+    rec.valid[m] = fresh
     moved[m] += d
-    return Belief(X, P, moved, trig)
+    return Belief(X, P, moved, trig, rec)

@@ -3,9 +3,13 @@
 For Gaussian readings ``z = h(X) + v`` and a Gaussian prior ``X ~ N(X̄, P)``, the Fisher
 information at poses ``X`` is ``J_h(X)^T Σ^-1 J_h(X) + P^-1``; its inverse bounds the
 covariance of any unbiased estimator (with the prior, the Bayesian bound of the MAP
-problem). ``J_h`` is the Jacobian of the noise-free model ``SensingModel.expected`` for the
-readings that exist (which pairs and landmarks were measured); the home base is fixed and
-landmarks are at their known positions.
+problem). With the exact motion prior of the ``joint`` estimator (a member one command
+from a Gaussian start: :class:`~tetherswarm.estimation.joint.MotionPrior`), ``P^-1`` is
+replaced by the information of that prior, ``D^T D`` of the command's noise draws ``z(S,
+X)`` and the start pose's Gaussian, at the true start and end poses, and the bound on ``X``
+is a marginal of the inverse over both. ``J_h`` is the Jacobian of the noise-free model
+``SensingModel.expected`` for the readings that exist (which pairs and landmarks were
+measured); the home base is fixed and landmarks are at their known positions.
 """
 
 from __future__ import annotations
@@ -16,14 +20,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tetherswarm.control.interfaces import Measurements
+from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.joint import (
-    GaussPrior,
     Layout,
     _normal_equations,
-    floor_cov,
     linearize,
     marginal_blocks,
     prepare,
+    split_priors,
 )
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.models.sensing import SensingModel
@@ -41,10 +45,14 @@ def _information(
     params: LocalizerParams | None,
     *,
     dense: bool | None,
+    prior: Belief | None = None,
+    start_X_GM: ArrayLike | None = None,
 ) -> tuple[Any, Layout]:
     """Fisher information of the estimators' problem at ``X_GM`` and its variable layout.
 
-    ``dense=None`` picks a dense matrix for small problems, sparse otherwise.
+    ``dense=None`` picks a dense matrix for small problems, sparse otherwise. ``prior``
+    (optional) supplies the recorded commands of exact motion priors; the priors' means do
+    not enter the information.
     """
     X = np.asarray(X_GM, dtype=float)
     n = len(X)
@@ -53,10 +61,18 @@ def _information(
     free = np.ones(n, dtype=bool)
     free[prep.home] = False
     fidx = np.flatnonzero(free)
-    pri = GaussPrior.from_cov(fidx, X[fidx], floor_cov(np.asarray(prior_cov)[fidx], params))
-    layout = Layout.create(free, np.zeros(len(prep.landmarks), dtype=bool))
+    P = np.asarray(prior_cov, dtype=float)
+    if prior is None:
+        belief = Belief(X, P, np.zeros(n))
+    else:
+        belief = Belief(X, P, prior.moved, prior.trig, prior.last_move)
+    S0 = None if start_X_GM is None else np.asarray(start_X_GM, dtype=float)
+    pri, motion, S = split_priors(belief, prep.part, fidx, S0, params)
+    layout = Layout.create(
+        free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known
+    )
     Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
-    r, rows, cols, vals, _ = linearize(X.copy(), Q, prep.graph, pri, layout)
+    r, rows, cols, vals, _ = linearize(X.copy(), Q, prep.graph, pri, layout, motion, S)
     use_dense = layout.n_var <= 240 if dense is None else dense
     H, _ = _normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), use_dense)
     return H, layout
@@ -70,11 +86,18 @@ def fisher_information(
     sensing: SensingModel,
     *,
     params: LocalizerParams | None = None,
+    prior: Belief | None = None,
+    start_X_GM: ArrayLike | None = None,
 ) -> FloatArray:
-    """Fisher information ``(3(n-1), 3(n-1))`` over the poses of members ``1..n-1``."""
+    """Fisher information over the poses of members ``1..n-1``, then any start poses.
+
+    Columns ``0..3(n-1)-1`` are the poses; after them come the start poses of exact motion
+    priors whose start is uncertain, if any (see :func:`crlb`).
+    """
     H, _ = _information(
-        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=True
-    )
+        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=True,
+        prior=prior, start_X_GM=start_X_GM,
+    )  # fmt: skip
     return np.asarray(H)
 
 
@@ -86,6 +109,8 @@ def crlb(
     sensing: SensingModel,
     *,
     params: LocalizerParams | None = None,
+    prior: Belief | None = None,
+    start_X_GM: ArrayLike | None = None,
 ) -> FloatArray:
     """Per-member Cramér-Rao bound ``(n, 3, 3)`` on the pose error.
 
@@ -100,8 +125,14 @@ def crlb(
     world, sensing :
         Landmark positions and variance scales; reading noise.
     params : LocalizerParams, optional
-        Only ``prior_floor`` and ``heading_floor`` are used, so the bound is that of the
-        problem the estimators solve.
+        ``prior_floor``, ``heading_floor`` and ``motion_prior`` are used, so the bound is
+        that of the problem the ``joint`` estimator solves.
+    prior : Belief, optional
+        The belief the estimators were given: with its recorded commands
+        (:attr:`~tetherswarm.estimation.belief.Belief.last_move`) the bound is that of the
+        exact motion priors; without, of the Gaussian priors ``prior_cov``.
+    start_X_GM : (n, 3) array_like, optional
+        True poses at the start of those commands (default: the start beliefs' means).
 
     Returns
     -------
@@ -109,6 +140,7 @@ def crlb(
         Diagonal blocks of the inverse Fisher information; zero for the home base.
     """
     H, layout = _information(
-        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=None
-    )
+        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=None,
+        prior=prior, start_X_GM=start_X_GM,
+    )  # fmt: skip
     return marginal_blocks(H, layout.pose_cols)

@@ -276,10 +276,11 @@ def localize_dac(
     prep = prepare(measurements, n, world, sensing, members)
     part, m = prep.part, len(prep.part)
     g = prep.graph
-    Xu = prior.X_GM[part].copy()
+    X_mean, P_mean = prior.centred()  # a Gaussian belongs at the mean, not the nominal pose
+    Xu = X_mean[part].copy()
     if prep.home >= 0:
         Xu[prep.home] = 0.0
-    Pu = floor_cov(prior.cov[part], params)
+    Pu = floor_cov(P_mean[part], params)
     group = partition(Xu[:, :2], g, params.divide_and_conquer)
     n_groups = int(group.max(initial=-1)) + 1
     is_pt = g.tgt >= m

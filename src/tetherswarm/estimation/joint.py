@@ -21,7 +21,7 @@ member as the gauge) and gives the Fisher information of the Cramér-Rao bound.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -34,6 +34,7 @@ from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.models.motion import EXACT_DRIFT_LIMIT, command_noise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 
@@ -112,16 +113,64 @@ class GaussPrior:
 
 
 @dataclass(frozen=True, eq=False)
+class MotionPrior:
+    """Exact motion priors of poses reached by one command from a Gaussian start.
+
+    Pose ``idx[j]`` was reached from a start pose ``~ N(start.mean[j], P_j)`` by the command
+    ``(turn[j], distance[j])``. The start pose is an extra unknown (unless ``known[j]``: it
+    was known exactly, ``P_j = 0``, and stays fixed); its factor is the
+    Gaussian ``start`` (``start.idx`` = ``0..a-1``) and the command's factor is the three
+    standard-normal draws that lead from it to the pose
+    (:func:`~tetherswarm.models.motion.command_noise`). Unlike a Gaussian on the end pose,
+    this keeps the curved, heading-dependent shape of the dead-reckoning error.
+    """
+
+    idx: IntArray
+    start: GaussPrior
+    turn: FloatArray
+    distance: FloatArray
+    sigma_turn: FloatArray
+    k_dist: FloatArray
+    k_drift: FloatArray
+    known: NDArray[np.bool_]
+
+    def __len__(self) -> int:
+        return len(self.idx)
+
+    @staticmethod
+    def none() -> MotionPrior:
+        """No motion priors."""
+        z = np.zeros(0)
+        return MotionPrior(
+            np.zeros(0, np.int64), GaussPrior.none(), z, z, z, z, z, np.zeros(0, bool)
+        )
+
+
+@dataclass(frozen=True, eq=False)
 class Layout:
-    """Column of each unknown: ``pose_cols (m, 3)``, ``point_cols (k, 2)``; ``-1`` = fixed."""
+    """Column of each unknown; ``-1`` = fixed.
+
+    ``pose_cols (m, 3)``, ``point_cols (k, 2)``, and ``start_cols (a, 3)`` of the start poses
+    of :class:`MotionPrior`.
+    """
 
     pose_cols: IntArray
     point_cols: IntArray
     n_var: int
+    start_cols: IntArray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
 
     @staticmethod
-    def create(pose_free: ArrayLike, point_free: ArrayLike) -> Layout:
-        """Assign columns to the free coordinates (``pose_free (m,) | (m, 3)``, ``point_free``)."""
+    def create(
+        pose_free: ArrayLike,
+        point_free: ArrayLike,
+        n_start: int = 0,
+        start_free: ArrayLike | None = None,
+    ) -> Layout:
+        """Assign columns to the free coordinates, in this order.
+
+        ``pose_free (m,) | (m, 3)``, ``point_free (k,)``, then the free ones of ``n_start``
+        start poses (``start_free (n_start,)``, default all).
+        """
         pf = np.asarray(pose_free, dtype=bool)
         if pf.ndim == 1:
             pf = np.repeat(pf[:, None], 3, axis=1)
@@ -129,9 +178,14 @@ class Layout:
         pose_cols = np.full(pf.shape, -1, dtype=np.int64)
         point_cols = np.full(qf.shape, -1, dtype=np.int64)
         n_pose = int(pf.sum())
+        n_point = int(qf.sum())
         pose_cols[pf] = np.arange(n_pose)
-        point_cols[qf] = n_pose + np.arange(int(qf.sum()))
-        return Layout(pose_cols, point_cols, n_pose + int(qf.sum()))
+        point_cols[qf] = n_pose + np.arange(n_point)
+        sf = np.ones(n_start, dtype=bool) if start_free is None else np.asarray(start_free, bool)
+        n_s = 3 * int(sf.sum())
+        start_cols = np.full((len(sf), 3), -1, dtype=np.int64)
+        start_cols[sf] = (n_pose + n_point + np.arange(n_s, dtype=np.int64)).reshape(-1, 3)
+        return Layout(pose_cols, point_cols, n_pose + n_point + n_s, start_cols)
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,21 +198,32 @@ class Solution:
     cost: float
     iterations: int
     converged: bool
+    S: FloatArray | None = None
 
 
 # --------------------------------------------------------------------------------------
 # Linearisation
 # --------------------------------------------------------------------------------------
 def linearize(
-    X: FloatArray, Q: FloatArray, graph: Graph, prior: GaussPrior, layout: Layout
+    X: FloatArray,
+    Q: FloatArray,
+    graph: Graph,
+    prior: GaussPrior,
+    layout: Layout,
+    motion: MotionPrior | None = None,
+    S: FloatArray | None = None,
 ) -> tuple[FloatArray, IntArray, IntArray, FloatArray, int]:
-    """Whitened residuals and Jacobian triplets at poses ``X (m, 3)`` and points ``Q (k, 2)``.
+    """Whitened residuals and Jacobian triplets at poses, points and start poses.
+
+    Poses ``X (m, 3)``, points ``Q (k, 2)``, and the start poses ``S (a, 3)`` of the
+    ``motion`` priors, if any.
 
     Returns
     -------
-    r : (2e + 3a,) ndarray
+    r : (2e + 3a + 6b,) ndarray
         Residuals: reading ``e`` gives rows ``2e`` (distance) and ``2e + 1`` (bearing), then
-        three rows per prior.
+        three rows per Gaussian prior, then per motion prior three rows of its start pose's
+        Gaussian and three of its command's noise draws.
     rows, cols, vals : ndarrays
         Nonzeros of the Jacobian ``dr/dx`` over the free coordinates (no duplicates).
     n_meas_rows : int
@@ -205,6 +270,29 @@ def linearize(
         )
         cols.append(np.repeat(layout.pose_cols[i][:, None, :], 3, axis=1).reshape(-1))
         vals.append(prior.sqrt_info.reshape(-1))
+    if motion is not None and len(motion):
+        assert S is not None
+        nb = len(motion)
+        mbase = 2 * e + 3 * na
+        err = S - motion.start.mean
+        err[:, 2] = wrap_angle(err[:, 2])
+        r.append(np.einsum("aij,aj->ai", motion.start.sqrt_info, err).reshape(-1))
+        three = np.arange(3)
+        srow = mbase + 3 * np.arange(nb)
+        rows.append(np.repeat(srow[:, None, None] + three[None, :, None], 3, axis=2).reshape(-1))
+        cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
+        vals.append(motion.start.sqrt_info.reshape(-1))
+        z, dz_s, dz_x = command_noise(
+            S, X[motion.idx], motion.turn, motion.distance, motion.sigma_turn,
+            motion.k_dist, motion.k_drift,
+        )  # fmt: skip
+        r.append(z.reshape(-1))
+        zrow = np.repeat((mbase + 3 * nb + 3 * np.arange(nb))[:, None, None] + three[None, :, None],
+                         3, axis=2).reshape(-1)  # fmt: skip
+        rows += [zrow, zrow]
+        cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
+        cols.append(np.repeat(layout.pose_cols[motion.idx][:, None, :], 3, axis=1).reshape(-1))
+        vals += [dz_s.reshape(-1), dz_x.reshape(-1)]
     del m
     R = np.concatenate(rows)
     C = np.concatenate(cols)
@@ -332,8 +420,8 @@ def _sparse_step(
 
 
 def _apply(
-    X: FloatArray, Q: FloatArray, delta: FloatArray, layout: Layout
-) -> tuple[FloatArray, FloatArray]:
+    X: FloatArray, Q: FloatArray, S: FloatArray, delta: FloatArray, layout: Layout
+) -> tuple[FloatArray, FloatArray, FloatArray]:
     Xn = X.copy()
     Qn = Q.copy()
     fp = layout.pose_cols >= 0
@@ -342,7 +430,13 @@ def _apply(
     if len(Q):
         fq = layout.point_cols >= 0
         Qn[fq] += delta[layout.point_cols[fq]]
-    return Xn, Qn
+    Sn = S
+    if len(S):
+        Sn = S.copy()
+        fs = layout.start_cols >= 0
+        Sn[fs] += delta[layout.start_cols[fs]]
+        Sn[:, 2] = wrap_angle(Sn[:, 2])
+    return Xn, Qn, Sn
 
 
 def solve(
@@ -355,6 +449,7 @@ def solve(
     max_iterations: int = 50,
     huber_threshold: float | None = None,
     tolerance: float = 1e-10,
+    motion: MotionPrior | None = None,
 ) -> Solution:
     """Levenberg-Marquardt from ``X0 (m, 3)``, ``Q0 (k, 2)`` on the whitened problem.
 
@@ -364,6 +459,9 @@ def solve(
         Starting poses and points (fixed coordinates keep these values).
     graph, prior, layout :
         The readings, the pose priors and which coordinates are unknown.
+    motion : MotionPrior, optional
+        Exact motion priors; their start poses (columns ``layout.start_cols``) start at
+        their prior means.
     max_iterations : int
         Cap on linearisations.
     huber_threshold : float or None
@@ -381,14 +479,15 @@ def solve(
     """
     X = np.array(X0, dtype=float).reshape(-1, 3)
     Q = np.array(Q0, dtype=float).reshape(-1, 2)
+    S = np.zeros((0, 3)) if motion is None else motion.start.mean.copy()
     n_var = layout.n_var
     dense = n_var <= DENSE_LIMIT
     k = huber_threshold
-    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout)
+    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout, motion, S)
     cost = _cost(r, nm, k)
     if n_var == 0:
         empty = np.zeros((0, 0))
-        return Solution(X, Q, empty, cost, 0, True)
+        return Solution(X, Q, empty, cost, 0, True, S)
     lam = 1e-6
     converged = False
     it = 0
@@ -411,8 +510,8 @@ def solve(
                 delta = -_factor_solve(H + np.diag(lam * dH), g)
             else:
                 delta = -_sparse_step(H, g, lam * dH, band)
-            Xn, Qn = _apply(X, Q, delta, layout)
-            rn, rows_n, cols_n, vals_n, _ = linearize(Xn, Qn, graph, prior, layout)
+            Xn, Qn, Sn = _apply(X, Q, S, delta, layout)
+            rn, rows_n, cols_n, vals_n, _ = linearize(Xn, Qn, graph, prior, layout, motion, Sn)
             cost_n = _cost(rn, nm, k)
             if np.isfinite(cost_n) and cost_n <= cost:
                 accepted = True
@@ -422,13 +521,13 @@ def solve(
             converged = True  # no descent direction left: at a (numerical) minimum
             break
         decrease = cost - cost_n
-        X, Q, r, rows, cols, vals, cost = Xn, Qn, rn, rows_n, cols_n, vals_n, cost_n
+        X, Q, S, r, rows, cols, vals, cost = Xn, Qn, Sn, rn, rows_n, cols_n, vals_n, cost_n
         lam = max(lam * 0.1, 1e-9)
         H, g = _normal_equations(r, rows, cols, vals, n_var, _huber_weights(r, nm, k), dense)
         if decrease <= tolerance * max(cost, 1e-300) or float(np.abs(delta).max()) < 1e-9:
             converged = True
             break
-    return Solution(X, Q, H, cost, it, converged)
+    return Solution(X, Q, H, cost, it, converged, S)
 
 
 def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatArray:
@@ -665,6 +764,52 @@ def floor_cov(cov: ArrayLike, params: LocalizerParams) -> FloatArray:
     return P
 
 
+def split_priors(
+    belief: Belief, part: IntArray, fidx: IntArray, X_start: FloatArray | None,
+    params: LocalizerParams,
+) -> tuple[GaussPrior, MotionPrior, FloatArray]:
+    """Build the priors of the free poses ``fidx`` (local; member ids ``part[fidx]``).
+
+    With ``params.motion_prior == "exact"``, a member that made one command since its
+    belief was Gaussian (:class:`~tetherswarm.estimation.belief.LastMove`) gets a
+    :class:`MotionPrior`, if the command is invertible (it drove, every noise coefficient is
+    positive, the drift is within :data:`~tetherswarm.models.motion.EXACT_DRIFT_LIMIT`);
+    every other member gets the Gaussian of its belief's second moments, centred at the
+    belief's mean (:meth:`~tetherswarm.estimation.belief.Belief.centred`). Covariances are
+    floored (:func:`floor_cov`), those of start poses too, except a start known exactly
+    (zero covariance, e.g. the deployment at t = 0), which stays fixed: a floor there would
+    be carried by the whole command (0.5 degree of heading is 4 mm across at 500 mm).
+
+    Returns the Gaussian priors, the motion priors and their start poses to evaluate at:
+    ``X_start`` (member ids -> poses, e.g. the true start poses of a bound) or the start
+    beliefs' means.
+    """
+    ids = part[fidx]
+    lm = belief.last_move
+    use = np.zeros(len(ids), dtype=bool)
+    if params.motion_prior == "exact" and lm is not None and len(ids):
+        use = lm.valid[ids] & (lm.distance[ids] > 0.0) & (lm.sigma_turn[ids] > 0.0)
+        use &= (lm.k_dist[ids] > 0.0) & (lm.k_drift[ids] > 0.0)
+        use &= lm.k_drift[ids] * lm.distance[ids] <= EXACT_DRIFT_LIMIT
+    g = ~use
+    X_mean, P_mean = belief.centred()
+    gauss = GaussPrior.from_cov(fidx[g], X_mean[ids[g]], floor_cov(P_mean[ids[g]], params))
+    if not use.any():
+        return gauss, MotionPrior.none(), np.zeros((0, 3))
+    assert lm is not None
+    u = ids[use]
+    start = GaussPrior.from_cov(
+        np.arange(len(u)), lm.start_X_GM[u], floor_cov(lm.start_cov[u], params)
+    )
+    known = ~np.any(lm.start_cov[u].reshape(len(u), -1) != 0.0, axis=1)
+    motion = MotionPrior(
+        fidx[use], start, lm.turn[u], lm.distance[u], lm.sigma_turn[u], lm.k_dist[u],
+        lm.k_drift[u], known,
+    )  # fmt: skip
+    S = lm.start_X_GM[u] if X_start is None else np.asarray(X_start, dtype=float)[u]
+    return gauss, motion, S
+
+
 def anchored(prep: Prepared) -> NDArray[np.bool_]:
     """Which participants (local) have a measurement path to the home base or a landmark."""
     m, k = len(prep.part), len(prep.landmarks)
@@ -710,8 +855,10 @@ def localize_joint(
     if prep.home >= 0:
         X0[prep.home] = 0.0
     fidx = np.flatnonzero(free)
-    pri = GaussPrior.from_cov(fidx, X0[fidx], floor_cov(prior.cov[part[fidx]], params))
-    layout = Layout.create(free, np.zeros(len(prep.landmarks), dtype=bool))
+    pri, motion, _ = split_priors(prior, part, fidx, None, params)
+    layout = Layout.create(
+        free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known
+    )
     Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
     sol = solve(
         X0,
@@ -721,6 +868,7 @@ def localize_joint(
         layout,
         max_iterations=params.max_iterations,
         huber_threshold=params.huber_threshold if params.robust else None,
+        motion=motion,
     )
     blocks = marginal_blocks(sol.info, layout.pose_cols)
     X = prior.X_GM.copy()

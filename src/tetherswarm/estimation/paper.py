@@ -375,8 +375,9 @@ def localize_paper(
     n = len(prior.X_GM)
     prep = prepare(measurements, n, world, sensing, members)
     part, m, nl = prep.part, len(prep.part), len(prep.landmarks)
-    Xu = prior.X_GM[part].copy()
-    Pu = floor_cov(prior.cov[part], params)
+    X_mean, P_mean = prior.centred()  # a Gaussian belongs at the mean, not the nominal pose
+    Xu = X_mean[part].copy()
+    Pu = floor_cov(P_mean[part], params)
     if prep.home >= 0:
         Xu[prep.home] = 0.0
         Pu[prep.home] = EXACT_VARIANCE * np.eye(3)

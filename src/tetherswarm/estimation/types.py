@@ -33,6 +33,12 @@ class LocalizerParams:
         Standard deviation floor [rad] of a member's prior heading, the analogue of
         ``prior_floor`` (default 0.5 degree): a member that has not moved since an exact or
         estimated fix keeps a small, non-zero heading uncertainty.
+    motion_prior : {"exact", "gaussian"}
+        How the ``joint`` estimator weighs the dead-reckoned prior of a member that made one
+        command since its last fix: ``"exact"``, through the command's three noise draws
+        (the start pose an extra unknown; the curved dead-reckoning error kept), or
+        ``"gaussian"``, by the exact second moments of its end pose only. Members with
+        several commands since their fix always get the Gaussian.
     divide_and_conquer : int
         Target sub-swarm size of the divide-and-conquer localization of paper IV.B.3
         (spatial sub-swarms localized locally, their leaders combining them); ``0``: off,
@@ -46,11 +52,17 @@ class LocalizerParams:
     max_iterations: int = 50
     heading_floor: float = 0.008726646259971648  # 0.5 deg
     divide_and_conquer: int = 0
+    motion_prior: Literal["exact", "gaussian"] = "exact"
 
     def __post_init__(self) -> None:
         if self.method not in ("paper", "joint"):
             raise ValueError(
                 f"LocalizerParams.method: must be 'paper' or 'joint', got {self.method!r}"
+            )
+        if self.motion_prior not in ("exact", "gaussian"):
+            raise ValueError(
+                "LocalizerParams.motion_prior: must be 'exact' or 'gaussian', "
+                f"got {self.motion_prior!r}"
             )
         for name in ("prior_floor", "heading_floor", "huber_threshold"):
             if not getattr(self, name) > 0.0:

@@ -7,8 +7,8 @@ point stands: the home base, or a landmark), each with a random heading, and dri
 simulator then takes the readings that exist and both estimators localize the sensors from
 them and the dead-reckoned prior; the error of sensor ``S_k`` is eq. (A1),
 ``|x_true - x_est|``. Beside it, the Cramér-Rao bound of the same problem (the same true
-poses, readings pattern and prior covariance) gives the smallest RMS error any unbiased
-estimator can have.
+poses, readings pattern and prior: the joint estimator's exact motion prior) gives the
+smallest RMS error any unbiased estimator can have.
 
 When the connectivity point is a landmark, the home-base static sensor takes no part: its
 readings are removed, so the tether is anchored only by the landmark readings, whose
@@ -147,7 +147,7 @@ def straight_tether_trial(
         est = localize(readings, prior, world, sensing, LocalizerParams(method=name))  # type: ignore[arg-type]
         errors[name] = np.hypot(*(X_true[sensors, :2] - est.X_GM[sensors, :2]).T)
         localized[name] = np.asarray(est.localized, dtype=bool)[sensors]
-    P = crlb(X_true, readings, prior.cov, world, sensing)
+    P = crlb(X_true, readings, prior.cov, world, sensing, prior=prior)
     bound = np.sqrt(np.maximum(P[sensors, 0, 0] + P[sensors, 1, 1], 0.0))
     chain = tuple(int(m) for m in sensors)
     connected = bool(swarm.chain_holds(chain, cp))

@@ -335,3 +335,101 @@ def arc_double_integrals(
     i1 = 2.0 * (j0_1 - j1_1)
     i2 = 2.0 * j1_1 - j1_2 + 2.0 * (j0_2 - j0_1)
     return i1, i2
+
+
+#: Largest drift standard deviation ``k_drift * d`` [rad] of a command whose noise draws
+#: :func:`command_noise` recovers: half the drift is the angle between the chord and the
+#: end heading, unique while it stays well inside ``(-pi, pi)`` (3 sigma < pi / 2 here).
+EXACT_DRIFT_LIMIT = np.pi / 3.0
+
+
+def _arc_ratio(h: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``f(h) = h / sin h`` (arc length over chord length of half-angle ``h``) and ``f'(h)``."""
+    small = np.abs(h) < 1e-3
+    hs = np.where(small, 1.0, h)
+    s, c = np.sin(hs), np.cos(hs)
+    f = np.where(small, 1.0 + h * h / 6.0, hs / s)
+    df = np.where(small, h / 3.0, (s - hs * c) / (s * s))
+    return f, df
+
+
+def command_noise(
+    X_start: ArrayLike,
+    X_end: ArrayLike,
+    turn: ArrayLike,
+    distance: ArrayLike,
+    sigma_turn: ArrayLike,
+    k_dist: ArrayLike,
+    k_drift: ArrayLike,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Standard-normal draws ``z`` that take ``X_start`` to ``X_end`` under a command.
+
+    The inverse of :meth:`MotionModel.realise` for whole commands: the straight leg is an arc
+    whose chord, from the start to the end position (length ``c``, direction ``g``), points
+    half-way through the drift ``beta``, so ``beta = 2 (theta_end - g)``, the true heading
+    after the turn is ``g - beta / 2``, and the arc length is ``c (beta/2) / sin(beta/2)``.
+    Then ``z = (turn error / sigma_turn, (arc / d - 1) / k_dist, beta / (k_drift d))``.
+    It is unique while ``|beta| < 2 pi`` (see :data:`EXACT_DRIFT_LIMIT`).
+
+    Parameters
+    ----------
+    X_start, X_end : (a, 3) array_like
+        Poses at the start and the end of the command [mm, rad].
+    turn, distance : (a,) array_like
+        The executed command: turn [rad], odometer distance [mm] (> 0).
+    sigma_turn, k_dist, k_drift : (a,) array_like
+        Turn-error standard deviation of this turn [rad], distance error per mm, drift per
+        mm [rad/mm] (all > 0).
+
+    Returns
+    -------
+    z : (a, 3) ndarray
+        The draws ``(z_turn, z_dist, z_drift)``.
+    dz_dstart, dz_dend : (a, 3, 3) ndarrays
+        Their Jacobians with respect to the start and the end pose.
+
+    >>> m = MotionModel()
+    >>> S, z = np.array([[10.0, -5.0, 0.4]]), np.array([[0.7, -1.2, 0.9]])
+    >>> X = m.realise(S, [0.5], [300.0], z)
+    >>> zz, _, _ = command_noise(S, X, [0.5], [300.0], m.turn_sigma([0.5]),
+    ...                          [m.noise.k_dist], [m.noise.k_drift])
+    >>> bool(np.allclose(zz, z))
+    True
+    """
+    S = np.atleast_2d(np.asarray(X_start, dtype=float))
+    X = np.atleast_2d(np.asarray(X_end, dtype=float))
+    t = np.asarray(turn, dtype=float).reshape(-1)
+    d = np.asarray(distance, dtype=float).reshape(-1)
+    st = np.asarray(sigma_turn, dtype=float).reshape(-1)
+    kd = np.broadcast_to(np.asarray(k_dist, dtype=float), t.shape)
+    kr = np.broadcast_to(np.asarray(k_drift, dtype=float), t.shape)
+    dx = X[:, 0] - S[:, 0]
+    dy = X[:, 1] - S[:, 1]
+    c2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    c = np.sqrt(c2)
+    g = np.arctan2(dy, dx)
+    half = wrap_angle(X[:, 2] - g)
+    eps = wrap_angle(g - half - S[:, 2] - t)
+    f, df = _arc_ratio(half)
+    arc = c * f
+    z = np.column_stack([eps / st, (arc / d - 1.0) / kd, 2.0 * half / (kr * d)])
+    # Partial derivatives with respect to the end pose (x, y, theta).
+    gx, gy = -dy / c2, dx / c2
+    cx, cy = dx / c, dy / c
+    zero = np.zeros_like(gx)
+    one = np.ones_like(gx)
+    d_g = np.stack([gx, gy, zero], axis=1)
+    d_c = np.stack([cx, cy, zero], axis=1)
+    d_half = np.stack([-gx, -gy, one], axis=1)
+    d_eps = d_g - d_half
+    d_arc = f[:, None] * d_c + (c * df)[:, None] * d_half
+    dz_dend = np.stack(
+        [d_eps / st[:, None], d_arc / (kd * d)[:, None], 2.0 * d_half / (kr * d)[:, None]],
+        axis=1,
+    )
+    # The start position enters only through the chord (the negative of the end position's
+    # part); the start heading only through the turn error.
+    dz_dstart = -dz_dend.copy()
+    dz_dstart[:, :, 2] = 0.0
+    dz_dstart[:, 0, 2] = -1.0 / st
+    return z, dz_dstart, dz_dend
