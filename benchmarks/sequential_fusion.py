@@ -44,8 +44,11 @@ def concat(ms: list[Measurements]) -> Measurements:
     return Measurements.from_arrays(*(np.concatenate([getattr(m, a) for m in ms]) for a in names))
 
 
-def trial(rng: np.random.Generator, k: int) -> dict[str, np.ndarray] | None:
-    """One static tether sensed ``k`` times; None if the first estimate is not connected."""
+def placed_tether(rng: np.random.Generator) -> tuple[SimulatedSwarm, World, Belief, np.ndarray]:
+    """Appendix A: 5 sensors driven open loop from the home base to a 500 mm straight tether.
+
+    Returns the simulator, the world, the dead-reckoned prior and the true poses.
+    """
     world = World.create((-2000, -2000, 2000, 2000))
     roster = Roster(n_robots=0, n_sensors=5)
     X0 = np.zeros((6, 3))
@@ -55,7 +58,12 @@ def trial(rng: np.random.Generator, k: int) -> dict[str, np.ndarray] | None:
     turn, dist = command_to(X0[1:], goals)
     executed = sim.execute(Commands(np.arange(1, 6), turn, dist))
     prior = propagate(Belief.exact(X0), executed, MotionModel())
-    truth = sim.truth_X_GM()
+    return sim, world, prior, sim.truth_X_GM()
+
+
+def trial(rng: np.random.Generator, k: int) -> dict[str, np.ndarray] | None:
+    """One static tether sensed ``k`` times; None if the first estimate is not connected."""
+    sim, world, prior, truth = placed_tether(rng)
     sensings = [sim.sense() for _ in range(k)]
     out = {key: np.zeros(k) for key in ("seq", "batch", "paper", "cm_seq", "cm_batch", "nees")}
     b_joint, b_paper = prior, prior
