@@ -81,7 +81,7 @@ def first_order_terms(t: Trial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     free = np.ones(n, dtype=bool)
     free[prep.home] = False
     fidx = np.flatnonzero(free)
-    pri, motion, S = split_priors(t.prior, prep.part, fidx, None, LocalizerParams())
+    pri, motion, S, _ = split_priors(t.prior, prep.part, fidx, None, LocalizerParams())
     layout = Layout.create(free, np.zeros(len(prep.landmarks), bool), len(motion), ~motion.known)
     Q = t.world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
     r, rows, cols, vals, nm = linearize(t.truth.copy(), Q, prep.graph, pri, layout, motion, S)

@@ -173,7 +173,10 @@ class Team:
             np.concatenate([measurements.observer, measurements.target, measurements.lm_observer])
         )
         m = m[m != HOME]
-        self.belief = self.belief.replace(m, estimate.X_GM[m], estimate.cov[m])
+        joint = None
+        if estimate.info is not None and estimate.info_members is not None:
+            joint = (estimate.info_members, estimate.info)  # the members' correlations
+        self.belief = self.belief.replace(m, estimate.X_GM[m], estimate.cov[m], joint)
         self.fresh = (estimate, measurements)
         return self.fresh
 

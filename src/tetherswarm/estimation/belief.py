@@ -82,6 +82,43 @@ class LastMove:
         )  # fmt: skip
 
 
+def schur_keep(info: FloatArray, keep: NDArray[np.bool_]) -> FloatArray:
+    """Marginal information of the kept 3x3 blocks of a joint information ``info``.
+
+    ``keep (p,)`` selects pose blocks; the others are marginalized out (Schur complement).
+    """
+    k3 = np.repeat(np.asarray(keep, dtype=bool), 3)
+    A = info[np.ix_(k3, k3)]
+    if k3.all():
+        return A.copy()
+    Bm = info[np.ix_(k3, ~k3)]
+    C = info[np.ix_(~k3, ~k3)]
+    out = A - Bm @ np.linalg.solve(C, Bm.T)
+    return 0.5 * (out + out.T)
+
+
+@dataclass(frozen=True, eq=False)
+class FixPrior:
+    """The joint Gaussian of several members' poses at their last fix (a localization).
+
+    ``members (p,)``, their estimated poses ``X_GM (p, 3)`` and the joint information
+    ``info (3p, 3p)`` of those poses, cross terms included. Making an estimate the next
+    prior member by member (3x3 marginals) forgets how the members' errors are correlated:
+    a tether's common shift, known only as well as the home base pins it, then looks ``p``
+    times better determined than it is, and the next readings can no longer correct it
+    (``benchmarks/sequential_fusion.py``: RMS error stalls, NEES grows without bound).
+    """
+
+    members: NDArray[np.int64]
+    X_GM: FloatArray
+    info: FloatArray
+
+
+#: ``Belief.fix_state`` values: at the fix; one command since; neither (not in the fix, or
+#: more than one command since).
+AT_FIX, ONE_COMMAND, OFF_FIX = 0, 1, 2
+
+
 @dataclass(frozen=True, eq=False)
 class Belief:
     """Believed poses ``X_GM (n, 3)`` and their covariances ``cov (n, 3, 3)``.
@@ -98,6 +135,10 @@ class Belief:
     ``last_move``, optional: the command each member made since its belief was last
     Gaussian (:class:`LastMove`, kept by :func:`propagate`), for estimators that weigh the
     motion prior exactly.
+
+    ``fix``, optional: the joint Gaussian of the members localized together last
+    (:class:`FixPrior`), and ``fix_state (n,)``: per member :data:`AT_FIX` (nothing
+    executed since the fix), :data:`ONE_COMMAND` or :data:`OFF_FIX`.
     """
 
     X_GM: FloatArray
@@ -105,6 +146,14 @@ class Belief:
     moved: FloatArray
     trig: ComplexArray | None = None
     last_move: LastMove | None = None
+    fix: FixPrior | None = None
+    fix_state: NDArray[np.int8] | None = None
+
+    def fix_states(self) -> NDArray[np.int8]:
+        """:attr:`fix_state`, or all :data:`OFF_FIX` when there is no fix."""
+        if self.fix is None or self.fix_state is None:
+            return np.full(len(self.X_GM), OFF_FIX, dtype=np.int8)
+        return self.fix_state
 
     @staticmethod
     def exact(X_GM: ArrayLike) -> Belief:
@@ -143,12 +192,20 @@ class Belief:
         return X, P
 
     def replace(
-        self, members: ArrayLike, X_GM: ArrayLike, cov: ArrayLike | None = None
+        self,
+        members: ArrayLike,
+        X_GM: ArrayLike,
+        cov: ArrayLike | None = None,
+        joint: tuple[ArrayLike, ArrayLike] | None = None,
     ) -> Belief:
         """Return the belief with some members set to new poses (and covariances).
 
         Their odometers (:attr:`moved`) are reset to zero, and their errors are taken as
-        zero-mean Gaussian with the (new) covariance.
+        zero-mean Gaussian with the (new) covariance. ``joint = (info_members, info)`` (an
+        estimate's joint information, :class:`~tetherswarm.estimation.types.Estimate`)
+        makes the replaced members the new :attr:`fix` (the other members of
+        ``info_members`` are marginalized out; everybody else is off the fix); without it
+        the replaced members leave the fix and the rest of it stays.
         """
         m = np.asarray(members, dtype=np.int64)
         X = self.X_GM.copy()
@@ -163,7 +220,21 @@ class Belief:
             trig = self.trig.copy()
             trig[m] = gaussian_trig_moments(P[m])
         last = None if self.last_move is None else self.last_move.cleared(m)
-        return Belief(X, P, moved, trig, last)
+        state = self.fix_states().copy()
+        fix = self.fix
+        if joint is None:
+            state[m] = OFF_FIX
+        else:
+            ids = np.asarray(joint[0], dtype=np.int64)
+            keep = np.isin(ids, m)
+            info = schur_keep(np.asarray(joint[1], dtype=float), keep)
+            kept = ids[keep]
+            fix = FixPrior(kept, X[kept].copy(), info)
+            state[:] = OFF_FIX
+            state[kept] = AT_FIX
+        if fix is not None and not np.any(state != OFF_FIX):
+            fix = None
+        return Belief(X, P, moved, trig, last, fix, state if fix is not None else None)
 
 
 def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief:
@@ -266,4 +337,8 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
     rec.k_dist[m], rec.k_drift[m] = motion.noise.k_dist, motion.noise.k_drift
     rec.valid[m] = fresh
     moved[m] += d
-    return Belief(X, P, moved, trig, rec)
+    state = None
+    if belief.fix is not None:
+        state = belief.fix_states().copy()
+        state[m] = np.minimum(state[m] + 1, OFF_FIX)
+    return Belief(X, P, moved, trig, rec, belief.fix, state)

@@ -67,7 +67,7 @@ def _information(
     else:
         belief = Belief(X, P, prior.moved, prior.trig, prior.last_move)
     S0 = None if start_X_GM is None else np.asarray(start_X_GM, dtype=float)
-    pri, motion, S = split_priors(belief, prep.part, fidx, S0, params)
+    pri, motion, S, _ = split_priors(belief, prep.part, fidx, S0, params)
     layout = Layout.create(
         free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known
     )

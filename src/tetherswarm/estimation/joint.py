@@ -31,10 +31,10 @@ from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
 from tetherswarm.control.interfaces import HOME, Measurements
-from tetherswarm.estimation.belief import Belief
+from tetherswarm.estimation.belief import AT_FIX, ONE_COMMAND, Belief, schur_keep
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
-from tetherswarm.models.motion import EXACT_DRIFT_LIMIT, command_noise
+from tetherswarm.models.motion import EXACT_DRIFT_LIMIT, command_error_moments, command_noise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 
@@ -43,6 +43,9 @@ IntArray = NDArray[np.int64]
 
 #: Problems with at most this many unknowns are solved with dense linear algebra (faster).
 DENSE_LIMIT = 240
+#: Largest team (free poses) whose joint information an estimate carries to the next prior
+#: (``Estimate.info``, a dense ``3f x 3f`` matrix); larger teams keep marginals only.
+FIX_LIMIT = 100
 #: Memory budget (number of doubles) of one block of right-hand sides in marginal_blocks.
 _RHS_BUDGET = 4_000_000
 #: Work budget ``n w^2`` of the banded selected inversion in marginal_blocks.
@@ -123,6 +126,12 @@ class MotionPrior:
     standard-normal draws that lead from it to the pose
     (:func:`~tetherswarm.models.motion.command_noise`). Unlike a Gaussian on the end pose,
     this keeps the curved, heading-dependent shape of the dead-reckoning error.
+
+    Where ``exact[j]`` is False (a command too short to invert well, from a start in a
+    :class:`JointPrior`), the command's factor is the Gaussian odometry factor
+    ``rel_sqrt_info[j] (X - nominal(S) - rel_mean[j])`` instead: the command's own error
+    moments (:func:`~tetherswarm.models.motion.command_error_moments`) about the nominal end
+    pose, floored, in G along the start belief's commanded heading.
     """
 
     idx: IntArray
@@ -133,6 +142,9 @@ class MotionPrior:
     k_dist: FloatArray
     k_drift: FloatArray
     known: NDArray[np.bool_]
+    exact: NDArray[np.bool_] | None = None
+    rel_mean: FloatArray | None = None
+    rel_sqrt_info: FloatArray | None = None
 
     def __len__(self) -> int:
         return len(self.idx)
@@ -144,6 +156,31 @@ class MotionPrior:
         return MotionPrior(
             np.zeros(0, np.int64), GaussPrior.none(), z, z, z, z, z, np.zeros(0, bool)
         )
+
+
+@dataclass(frozen=True, eq=False)
+class JointPrior:
+    """One Gaussian over several poses at once (the last fix's joint information).
+
+    Block ``j`` is pose ``pose_idx[j]`` (local), or, if that is ``-1``, the start pose
+    ``start_idx[j]`` of a :class:`MotionPrior` (a member that moved once since the fix). The
+    whitened residual is ``sqrt_info @ (v - mean).ravel()`` with headings wrapped,
+    ``sqrt_info^T sqrt_info`` the information ``(3k, 3k)``.
+    """
+
+    pose_idx: IntArray
+    start_idx: IntArray
+    mean: FloatArray
+    sqrt_info: FloatArray
+
+    def __len__(self) -> int:
+        return len(self.pose_idx)
+
+    @staticmethod
+    def none() -> JointPrior:
+        """No joint prior."""
+        e = np.zeros(0, np.int64)
+        return JointPrior(e, e, np.zeros((0, 3)), np.zeros((0, 0)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,6 +241,38 @@ class Solution:
 # --------------------------------------------------------------------------------------
 # Linearisation
 # --------------------------------------------------------------------------------------
+def _motion_residuals(
+    motion: MotionPrior, S: FloatArray, X: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Whitened command residuals ``(a, 3)`` and their Jacobians on the start and end poses."""
+    nb = len(motion)
+    ex = np.ones(nb, dtype=bool) if motion.exact is None else motion.exact
+    z = np.zeros((nb, 3))
+    dz_s = np.zeros((nb, 3, 3))
+    dz_x = np.zeros((nb, 3, 3))
+    if ex.any():
+        z[ex], dz_s[ex], dz_x[ex] = command_noise(
+            S[ex], X[ex], motion.turn[ex], motion.distance[ex], motion.sigma_turn[ex],
+            motion.k_dist[ex], motion.k_drift[ex],
+        )  # fmt: skip
+    g = ~ex
+    if g.any():
+        assert motion.rel_mean is not None and motion.rel_sqrt_info is not None
+        W = motion.rel_sqrt_info[g]
+        h = S[g, 2] + motion.turn[g]
+        d = motion.distance[g]
+        nominal = np.column_stack([S[g, 0] + d * np.cos(h), S[g, 1] + d * np.sin(h), h])
+        e = X[g] - nominal - motion.rel_mean[g]
+        e[:, 2] = wrap_angle(e[:, 2])
+        z[g] = np.einsum("aij,aj->ai", W, e)
+        F = np.zeros((int(g.sum()), 3, 3))
+        F[:, 0, 0] = F[:, 1, 1] = F[:, 2, 2] = 1.0
+        F[:, 0, 2] = -d * np.sin(h)
+        F[:, 1, 2] = d * np.cos(h)
+        dz_x[g] = W
+        dz_s[g] = -W @ F
+    return z, dz_s, dz_x
+
 def linearize(
     X: FloatArray,
     Q: FloatArray,
@@ -212,6 +281,7 @@ def linearize(
     layout: Layout,
     motion: MotionPrior | None = None,
     S: FloatArray | None = None,
+    joint: JointPrior | None = None,
 ) -> tuple[FloatArray, IntArray, IntArray, FloatArray, int]:
     """Whitened residuals and Jacobian triplets at poses, points and start poses.
 
@@ -223,7 +293,8 @@ def linearize(
     r : (2e + 3a + 6b,) ndarray
         Residuals: reading ``e`` gives rows ``2e`` (distance) and ``2e + 1`` (bearing), then
         three rows per Gaussian prior, then per motion prior three rows of its start pose's
-        Gaussian and three of its command's noise draws.
+        Gaussian and three of its command's noise draws, then ``3k`` rows of the ``joint``
+        prior.
     rows, cols, vals : ndarrays
         Nonzeros of the Jacobian ``dr/dx`` over the free coordinates (no duplicates).
     n_meas_rows : int
@@ -282,10 +353,7 @@ def linearize(
         rows.append(np.repeat(srow[:, None, None] + three[None, :, None], 3, axis=2).reshape(-1))
         cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
         vals.append(motion.start.sqrt_info.reshape(-1))
-        z, dz_s, dz_x = command_noise(
-            S, X[motion.idx], motion.turn, motion.distance, motion.sigma_turn,
-            motion.k_dist, motion.k_drift,
-        )  # fmt: skip
+        z, dz_s, dz_x = _motion_residuals(motion, S, X[motion.idx])
         r.append(z.reshape(-1))
         zrow = np.repeat((mbase + 3 * nb + 3 * np.arange(nb))[:, None, None] + three[None, :, None],
                          3, axis=2).reshape(-1)  # fmt: skip
@@ -293,6 +361,24 @@ def linearize(
         cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
         cols.append(np.repeat(layout.pose_cols[motion.idx][:, None, :], 3, axis=1).reshape(-1))
         vals += [dz_s.reshape(-1), dz_x.reshape(-1)]
+    if joint is not None and len(joint):
+        k = len(joint)
+        on_pose = joint.pose_idx >= 0
+        v = np.empty((k, 3))
+        vcols = np.empty((k, 3), dtype=np.int64)
+        v[on_pose] = X[joint.pose_idx[on_pose]]
+        vcols[on_pose] = layout.pose_cols[joint.pose_idx[on_pose]]
+        if (~on_pose).any():
+            assert S is not None
+            v[~on_pose] = S[joint.start_idx[~on_pose]]
+            vcols[~on_pose] = layout.start_cols[joint.start_idx[~on_pose]]
+        err = v - joint.mean
+        err[:, 2] = wrap_angle(err[:, 2])
+        r.append(joint.sqrt_info @ err.reshape(-1))
+        jbase = sum(len(x) for x in r) - 3 * k
+        rows.append(np.repeat(jbase + np.arange(3 * k), 3 * k))
+        cols.append(np.tile(vcols.reshape(-1), 3 * k))
+        vals.append(joint.sqrt_info.reshape(-1))
     del m
     R = np.concatenate(rows)
     C = np.concatenate(cols)
@@ -450,6 +536,7 @@ def solve(
     huber_threshold: float | None = None,
     tolerance: float = 1e-10,
     motion: MotionPrior | None = None,
+    joint: JointPrior | None = None,
 ) -> Solution:
     """Levenberg-Marquardt from ``X0 (m, 3)``, ``Q0 (k, 2)`` on the whitened problem.
 
@@ -462,6 +549,8 @@ def solve(
     motion : MotionPrior, optional
         Exact motion priors; their start poses (columns ``layout.start_cols``) start at
         their prior means.
+    joint : JointPrior, optional
+        A Gaussian over several poses (and start poses) at once.
     max_iterations : int
         Cap on linearisations.
     huber_threshold : float or None
@@ -483,7 +572,7 @@ def solve(
     n_var = layout.n_var
     dense = n_var <= DENSE_LIMIT
     k = huber_threshold
-    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout, motion, S)
+    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout, motion, S, joint)
     cost = _cost(r, nm, k)
     if n_var == 0:
         empty = np.zeros((0, 0))
@@ -511,7 +600,9 @@ def solve(
             else:
                 delta = -_sparse_step(H, g, lam * dH, band)
             Xn, Qn, Sn = _apply(X, Q, S, delta, layout)
-            rn, rows_n, cols_n, vals_n, _ = linearize(Xn, Qn, graph, prior, layout, motion, Sn)
+            rn, rows_n, cols_n, vals_n, _ = linearize(
+                Xn, Qn, graph, prior, layout, motion, Sn, joint
+            )
             cost_n = _cost(rn, nm, k)
             if np.isfinite(cost_n) and cost_n <= cost:
                 accepted = True
@@ -766,23 +857,30 @@ def floor_cov(cov: ArrayLike, params: LocalizerParams) -> FloatArray:
 
 def split_priors(
     belief: Belief, part: IntArray, fidx: IntArray, X_start: FloatArray | None,
-    params: LocalizerParams,
-) -> tuple[GaussPrior, MotionPrior, FloatArray]:
+    params: LocalizerParams, *, use_fix: bool = False,
+) -> tuple[GaussPrior, MotionPrior, FloatArray, JointPrior]:
     """Build the priors of the free poses ``fidx`` (local; member ids ``part[fidx]``).
 
     With ``params.motion_prior == "exact"``, a member that made one command since its
     belief was Gaussian (:class:`~tetherswarm.estimation.belief.LastMove`) gets a
     :class:`MotionPrior`, if the command is invertible (it drove, every noise coefficient is
-    positive, the drift is within :data:`~tetherswarm.models.motion.EXACT_DRIFT_LIMIT`);
+    positive, the drift is within :data:`~tetherswarm.models.motion.EXACT_DRIFT_LIMIT`) and
+    its distance and drift noise are at least the floors (``prior_floor``,
+    ``heading_floor``);
     every other member gets the Gaussian of its belief's second moments, centred at the
     belief's mean (:meth:`~tetherswarm.estimation.belief.Belief.centred`). Covariances are
     floored (:func:`floor_cov`), those of start poses too, except a start known exactly
     (zero covariance, e.g. the deployment at t = 0), which stays fixed: a floor there would
     be carried by the whole command (0.5 degree of heading is 4 mm across at 500 mm).
 
+    With ``use_fix`` and a :attr:`~tetherswarm.estimation.belief.Belief.fix`, the members
+    of the fix that executed nothing since (their pose) or one invertible command (its start
+    pose) share one :class:`JointPrior`, the fix's joint information with every other fix
+    member marginalized out; they get no Gaussian of their own (nor a start Gaussian).
+
     Returns the Gaussian priors, the motion priors and their start poses to evaluate at:
     ``X_start`` (member ids -> poses, e.g. the true start poses of a bound) or the start
-    beliefs' means.
+    beliefs' means, and the joint prior.
     """
     ids = part[fidx]
     lm = belief.last_move
@@ -791,23 +889,98 @@ def split_priors(
         use = lm.valid[ids] & (lm.distance[ids] > 0.0) & (lm.sigma_turn[ids] > 0.0)
         use &= (lm.k_dist[ids] > 0.0) & (lm.k_drift[ids] > 0.0)
         use &= lm.k_drift[ids] * lm.distance[ids] <= EXACT_DRIFT_LIMIT
-    g = ~use
+        # A command so short that its distance or drift noise is below the floors the
+        # Gaussian path imposes (prior_floor, heading_floor; ~15 mm with the defaults) keeps
+        # the floored Gaussian: its exact prior would be a near-equality (information
+        # ~ 1 / (k d)^2) that ruins the conditioning of the problem.
+        use &= lm.k_dist[ids] * lm.distance[ids] >= params.prior_floor
+        use &= lm.k_drift[ids] * lm.distance[ids] >= params.heading_floor
+    # Members covered by the last fix's joint Gaussian.
+    stay = np.zeros(len(ids), dtype=bool)
+    mov = np.zeros(len(ids), dtype=bool)
+    fix = belief.fix
+    slot = np.full(len(ids), -1, dtype=np.int64)
+    if use_fix and fix is not None and len(ids):
+        where = {int(w): j for j, w in enumerate(fix.members)}
+        slot = np.array([where.get(int(w), -1) for w in ids], dtype=np.int64)
+        state = belief.fix_states()[ids]
+        stay = (slot >= 0) & (state == AT_FIX)
+        # One command since the fix: its start pose joins the joint prior, through the exact
+        # factor, or through a Gaussian odometry factor when too short to invert.
+        mov = (slot >= 0) & (state == ONE_COMMAND) & (lm is not None) & ~stay
+        if lm is not None:
+            mov &= lm.valid[ids]
+    moving = use | mov
+    g = ~moving & ~stay
     X_mean, P_mean = belief.centred()
     gauss = GaussPrior.from_cov(fidx[g], X_mean[ids[g]], floor_cov(P_mean[ids[g]], params))
-    if not use.any():
-        return gauss, MotionPrior.none(), np.zeros((0, 3))
-    assert lm is not None
-    u = ids[use]
-    start = GaussPrior.from_cov(
-        np.arange(len(u)), lm.start_X_GM[u], floor_cov(lm.start_cov[u], params)
-    )
-    known = ~np.any(lm.start_cov[u].reshape(len(u), -1) != 0.0, axis=1)
-    motion = MotionPrior(
-        fidx[use], start, lm.turn[u], lm.distance[u], lm.sigma_turn[u], lm.k_dist[u],
-        lm.k_drift[u], known,
-    )  # fmt: skip
-    S = lm.start_X_GM[u] if X_start is None else np.asarray(X_start, dtype=float)[u]
-    return gauss, motion, S
+    motion, S = MotionPrior.none(), np.zeros((0, 3))
+    if moving.any():
+        assert lm is not None
+        u = ids[moving]
+        start = GaussPrior.from_cov(
+            np.arange(len(u)), lm.start_X_GM[u], floor_cov(lm.start_cov[u], params)
+        )
+        # A start covered by the joint prior has no Gaussian of its own, and is free.
+        in_joint = mov[moving]
+        start = GaussPrior(start.idx, start.mean, start.sqrt_info * ~in_joint[:, None, None])
+        known = ~np.any(lm.start_cov[u].reshape(len(u), -1) != 0.0, axis=1) & ~in_joint
+        exact = use[moving]
+        mean_c, ms = command_error_moments(
+            lm.sigma_turn[u], lm.distance[u], lm.k_dist[u], lm.k_drift[u]
+        )
+        cov_c = ms - mean_c[:, :, None] * mean_c[:, None, :]
+        T = np.zeros((len(u), 3, 3))
+        h = lm.start_X_GM[u, 2] + lm.turn[u]
+        T[:, 0, 0] = T[:, 1, 1] = np.cos(h)
+        T[:, 1, 0] = np.sin(h)
+        T[:, 0, 1] = -np.sin(h)
+        T[:, 2, 2] = 1.0
+        rel = GaussPrior.from_cov(
+            np.arange(len(u)), np.einsum("aij,aj->ai", T, mean_c),
+            floor_cov(T @ cov_c @ T.transpose(0, 2, 1), params),
+        )  # fmt: skip
+        motion = MotionPrior(
+            fidx[moving], start, lm.turn[u], lm.distance[u], lm.sigma_turn[u], lm.k_dist[u],
+            lm.k_drift[u], known, exact, rel.mean, rel.sqrt_info,
+        )  # fmt: skip
+        S = lm.start_X_GM[u] if X_start is None else np.asarray(X_start, dtype=float)[u]
+    joint = JointPrior.none()
+    cover = stay | mov
+    if cover.any():
+        assert fix is not None
+        keep = np.zeros(len(fix.members), dtype=bool)
+        keep[slot[cover]] = True
+        info = schur_keep(fix.info, keep)
+        order = np.full(len(fix.members), -1, dtype=np.int64)  # fix slot -> position in ids
+        order[slot[cover]] = np.flatnonzero(cover)
+        pos = order[keep]  # blocks in fix order
+        motion_index = np.cumsum(moving) - 1  # position of a moving member among motion priors
+        pose_idx = np.where(stay[pos], fidx[pos], -1)
+        start_idx = np.where(mov[pos], motion_index[pos], -1)
+        try:
+            L = np.linalg.cholesky(info)
+        except np.linalg.LinAlgError:  # numerically indefinite: fall back to the marginals
+            return split_priors(belief, part, fidx, X_start, params, use_fix=False)
+        joint = JointPrior(pose_idx, start_idx, fix.X_GM[keep], np.asarray(L.T, dtype=float))
+    return gauss, motion, S, joint
+
+
+def pose_information(
+    info: FloatArray | sp.csc_matrix, layout: Layout, fidx: IntArray
+) -> FloatArray:
+    """Dense joint information ``(3f, 3f)`` of the free poses ``fidx``, member by member.
+
+    Start poses (of motion priors) are marginalized out by a Schur complement.
+    """
+    H = np.asarray(info.toarray() if isinstance(info, sp.spmatrix) else info, dtype=float)
+    c = layout.pose_cols[fidx].reshape(-1)
+    s = layout.start_cols[layout.start_cols >= 0].reshape(-1)
+    A = H[np.ix_(c, c)]
+    if len(s):
+        Bm = H[np.ix_(c, s)]
+        A = A - Bm @ np.linalg.solve(H[np.ix_(s, s)], Bm.T)
+    return 0.5 * (A + A.T)
 
 
 def anchored(prep: Prepared) -> NDArray[np.bool_]:
@@ -855,7 +1028,7 @@ def localize_joint(
     if prep.home >= 0:
         X0[prep.home] = 0.0
     fidx = np.flatnonzero(free)
-    pri, motion, _ = split_priors(prior, part, fidx, None, params)
+    pri, motion, _, joint = split_priors(prior, part, fidx, None, params, use_fix=params.fix_prior)
     layout = Layout.create(
         free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known
     )
@@ -869,8 +1042,13 @@ def localize_joint(
         max_iterations=params.max_iterations,
         huber_threshold=params.huber_threshold if params.robust else None,
         motion=motion,
+        joint=joint,
     )
     blocks = marginal_blocks(sol.info, layout.pose_cols)
+    info_members, info = None, None
+    if params.fix_prior and 0 < len(fidx) <= FIX_LIMIT:
+        info_members = part[fidx]
+        info = pose_information(sol.info, layout, fidx)
     X = prior.X_GM.copy()
     cov = prior.cov.copy()
     X[part] = sol.X
@@ -881,4 +1059,4 @@ def localize_joint(
         X[HOME] = 0.0
         cov[HOME] = 0.0
     X[:, 2] = wrap_angle(X[:, 2])
-    return Estimate(X, cov, loc, sol.cost, sol.iterations)
+    return Estimate(X, cov, loc, sol.cost, sol.iterations, info_members, info)

@@ -39,6 +39,11 @@ class LocalizerParams:
         (the start pose an extra unknown; the curved dead-reckoning error kept), or
         ``"gaussian"``, by the exact second moments of its end pose only. Members with
         several commands since their fix always get the Gaussian.
+    fix_prior : bool
+        ``joint`` only: carry the estimate's joint information (cross terms between
+        members) into the next localization's prior (``Estimate.info``, kept by
+        ``Belief.replace``); ``False``: each member's 3x3 marginal only, which makes the
+        tether's common error look far better known than it is after a few fixes.
     divide_and_conquer : int
         Target sub-swarm size of the divide-and-conquer localization of paper IV.B.3
         (spatial sub-swarms localized locally, their leaders combining them); ``0``: off,
@@ -53,6 +58,7 @@ class LocalizerParams:
     heading_floor: float = 0.008726646259971648  # 0.5 deg
     divide_and_conquer: int = 0
     motion_prior: Literal["exact", "gaussian"] = "exact"
+    fix_prior: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in ("paper", "joint"):
@@ -93,6 +99,12 @@ class Estimate:
         Final value of the estimator's objective (half the sum of squared whitened residuals).
     iterations : int
         Solver iterations used.
+    info_members, info : (p,) int ndarray and (3p, 3p) ndarray, optional
+        The joint information of the estimated poses of members ``info_members`` (member by
+        member, ``x, y, theta``), cross terms included: the ``joint`` estimator's, for teams
+        small enough to keep it dense (:data:`~tetherswarm.estimation.joint.FIX_LIMIT`).
+        ``Belief.replace`` keeps it, so the next localization's prior is joint, not member
+        by member. None from the other estimators.
     """
 
     X_GM: FloatArray
@@ -100,3 +112,5 @@ class Estimate:
     localized: NDArray[np.bool_]
     cost: float
     iterations: int
+    info_members: NDArray[np.int64] | None = None
+    info: FloatArray | None = None

@@ -264,23 +264,9 @@ class MotionModel:
         True
         """
         t = np.asarray(turn, dtype=float).reshape(-1)
-        d = np.asarray(distance, dtype=float).reshape(-1)
-        v = self.turn_sigma(t) ** 2 + np.broadcast_to(np.asarray(heading_var, float), t.shape)
-        a = (self.noise.k_drift * d) ** 2
-        k2 = self.noise.k_dist**2
-        j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
-        i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
-        c1 = np.exp(-0.5 * v)
-        c2 = np.exp(-2.0 * v)
-        mean_c = c1 * j0_1
-        mean = np.zeros((len(t), 3))
-        mean[:, 0] = d * (mean_c - 1.0)
-        ms = np.zeros((len(t), 3, 3))
-        ms[:, 0, 0] = np.maximum(d**2 * ((1.0 + k2) * 0.5 * (i1 + c2 * i2) - 2.0 * mean_c + 1.0), 0)
-        ms[:, 1, 1] = np.maximum(d**2 * (1.0 + k2) * 0.5 * (i1 - c2 * i2), 0.0)
-        ms[:, 2, 2] = v + a
-        ms[:, 1, 2] = ms[:, 2, 1] = d * c1 * (v * j0_1 + a * j1_1)
-        return mean, ms
+        return command_error_moments(
+            self.turn_sigma(t), distance, self.noise.k_dist, self.noise.k_drift, heading_var
+        )
 
     def covariance(self, turn: ArrayLike, distance: ArrayLike) -> FloatArray:
         """Mean-square error ``(n, 3, 3)`` of the end pose of commands about the nominal pose.
@@ -291,6 +277,41 @@ class MotionModel:
         also carries the start pose's own error through the command).
         """
         return self.error_moments(turn, distance)[1]
+
+
+def command_error_moments(
+    sigma_turn: ArrayLike,
+    distance: ArrayLike,
+    k_dist: ArrayLike,
+    k_drift: ArrayLike,
+    heading_var: ArrayLike = 0.0,
+) -> tuple[FloatArray, FloatArray]:
+    """:meth:`MotionModel.error_moments` from each command's own noise.
+
+    ``sigma_turn (n,)`` is the turn error's standard deviation of each command [rad];
+    ``k_dist``, ``k_drift`` scalars or ``(n,)``. Returns the mean ``(n, 3)`` and the mean
+    square ``(n, 3, 3)`` of the end-pose error about the nominal pose, in the frame of the
+    commanded heading ``(along, cross, heading)``.
+    """
+    st = np.asarray(sigma_turn, dtype=float).reshape(-1)
+    d = np.broadcast_to(np.asarray(distance, dtype=float).reshape(-1), st.shape)
+    v = st**2 + np.broadcast_to(np.asarray(heading_var, float), st.shape)
+    a = (np.asarray(k_drift, dtype=float) * d) ** 2
+    k2 = np.asarray(k_dist, dtype=float) ** 2
+    j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
+    i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
+    c1 = np.exp(-0.5 * v)
+    c2 = np.exp(-2.0 * v)
+    mean_c = c1 * j0_1
+    mean = np.zeros((len(st), 3))
+    mean[:, 0] = d * (mean_c - 1.0)
+    ms = np.zeros((len(st), 3, 3))
+    ms[:, 0, 0] = np.maximum(d**2 * ((1.0 + k2) * 0.5 * (i1 + c2 * i2) - 2.0 * mean_c + 1.0), 0)
+    ms[:, 1, 1] = np.maximum(d**2 * (1.0 + k2) * 0.5 * (i1 - c2 * i2), 0.0)
+    ms[:, 2, 2] = v + a
+    ms[:, 1, 2] = ms[:, 2, 1] = d * c1 * (v * j0_1 + a * j1_1)
+    return mean, ms
+
 
 
 def arc_integrals(var_drift: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
