@@ -322,3 +322,31 @@ def test_gaussian_motion_prior_option_ignores_the_record():
     msg = "LocalizerParams.motion_prior: must be 'exact' or 'gaussian', got 'banana'"
     with pytest.raises(ValueError, match=re.escape(msg)):
         LocalizerParams(method="joint", motion_prior="banana")  # type: ignore[arg-type]
+
+
+def test_eliminating_private_start_poses_changes_nothing_but_the_size():
+    """Identity: solving with the private start poses eliminated block by block (Schur)
+    gives the optimum and pose marginals of solving with them as plain unknowns."""
+    from tetherswarm.estimation.joint import solve, split_priors
+
+    meas, prior, _, _, world, sensing, _ = _moved_team(14, (3.0, 0.02))
+    prep = prepare(meas, 5, world, sensing, None)
+    free = np.ones(5, dtype=bool)
+    free[prep.home] = False
+    fidx = np.flatnonzero(free)
+    pri, motion, _, joint = split_priors(prior, prep.part, fidx, None, JOINT)
+    assert len(motion) == 4 and not motion.known.any()
+    out = {}
+    for private in (False, True):
+        layout = Layout.create(free, np.zeros(0, bool), len(motion), ~motion.known,
+                               np.full(len(motion), private))  # fmt: skip
+        assert layout.n_private == (4 if private else 0)
+        sol = solve(prior.X_GM.copy(), np.zeros((0, 2)), prep.graph, pri, layout,
+                    motion=motion, joint=joint)  # fmt: skip
+        H = np.asarray(sol.info)
+        assert H.shape[0] == layout.n_var - 3 * layout.n_private
+        cols = layout.pose_cols[fidx].reshape(-1)
+        out[private] = (sol.X, sol.S, np.linalg.inv(H)[np.ix_(cols, cols)])
+    np.testing.assert_allclose(out[True][0], out[False][0], atol=1e-7)
+    np.testing.assert_allclose(out[True][1], out[False][1], atol=1e-7)
+    np.testing.assert_allclose(out[True][2], out[False][2], rtol=1e-6, atol=1e-10)

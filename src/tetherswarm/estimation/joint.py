@@ -195,6 +195,10 @@ class Layout:
     point_cols: IntArray
     n_var: int
     start_cols: IntArray = field(default_factory=lambda: np.zeros((0, 3), dtype=np.int64))
+    #: Free start poses coupled to their own end pose only (in no joint prior): the last
+    #: ``3 * n_private`` columns, which :func:`solve` eliminates block by block.
+    n_private: int = 0
+    private_of: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @staticmethod
     def create(
@@ -202,11 +206,14 @@ class Layout:
         point_free: ArrayLike,
         n_start: int = 0,
         start_free: ArrayLike | None = None,
+        start_private: ArrayLike | None = None,
     ) -> Layout:
         """Assign columns to the free coordinates, in this order.
 
         ``pose_free (m,) | (m, 3)``, ``point_free (k,)``, then the free ones of ``n_start``
-        start poses (``start_free (n_start,)``, default all).
+        start poses (``start_free (n_start,)``, default all): first those not in
+        ``start_private``, then the private ones (coupled to their own end pose only;
+        ``private_of`` lists their motion-prior indices in column order).
         """
         pf = np.asarray(pose_free, dtype=bool)
         if pf.ndim == 1:
@@ -219,10 +226,16 @@ class Layout:
         pose_cols[pf] = np.arange(n_pose)
         point_cols[qf] = n_pose + np.arange(n_point)
         sf = np.ones(n_start, dtype=bool) if start_free is None else np.asarray(start_free, bool)
-        n_s = 3 * int(sf.sum())
+        sp_ = np.zeros(len(sf), bool) if start_private is None else np.asarray(start_private, bool)
+        sp_ = sp_ & sf
+        order = np.concatenate([np.flatnonzero(sf & ~sp_), np.flatnonzero(sp_)])
+        n_s = 3 * len(order)
         start_cols = np.full((len(sf), 3), -1, dtype=np.int64)
-        start_cols[sf] = (n_pose + n_point + np.arange(n_s, dtype=np.int64)).reshape(-1, 3)
-        return Layout(pose_cols, point_cols, n_pose + n_point + n_s, start_cols)
+        start_cols[order] = (n_pose + n_point + np.arange(n_s, dtype=np.int64)).reshape(-1, 3)
+        return Layout(
+            pose_cols, point_cols, n_pose + n_point + n_s, start_cols, int(sp_.sum()),
+            np.flatnonzero(sp_).astype(np.int64),
+        )  # fmt: skip
 
 
 @dataclass(frozen=True, eq=False)
@@ -505,6 +518,75 @@ def _sparse_step(
     return _lu_solve((H + sp.diags(shift, format="csc")).tocsc(), g)
 
 
+class _Reduced:
+    """The normal equations with the private start poses eliminated (Schur complement).
+
+    A private start pose couples only to its own end pose (its Gaussian and its command's
+    factor), so its 3x3 block can be eliminated exactly: the reduced system has the
+    sparsity of the problem without start poses, and the start steps follow by
+    back-substitution. ``k`` is the number of kept columns (all but the last ``3 a``).
+    """
+
+    def __init__(
+        self, H: FloatArray | sp.csc_matrix, g: FloatArray, layout: Layout,
+        motion: MotionPrior,
+    ) -> None:  # fmt: skip
+        a = layout.n_private
+        n = layout.n_var
+        self.k = k = n - 3 * a
+        sc = layout.start_cols[layout.private_of]  # (a, 3), in column order
+        pc = layout.pose_cols[motion.idx[layout.private_of]]  # their end poses' columns
+        Hm = sp.csr_matrix(H) if sp.issparse(H) else np.asarray(H)
+
+        def gather(r: IntArray, c: IntArray) -> FloatArray:
+            rr = np.broadcast_to(r[:, :, None], (a, 3, 3)).reshape(-1)
+            cc = np.broadcast_to(c[:, None, :], (a, 3, 3)).reshape(-1)
+            v = Hm[rr, cc]
+            return np.asarray(v, dtype=float).reshape(a, 3, 3)
+
+        self.C = gather(sc, sc)
+        self.B = gather(pc, sc)  # rows: end pose, columns: start
+        self.gs = g[sc]
+        self.pc = pc
+        self.sc = sc
+        if sp.issparse(H):
+            self.Hk = sp.csc_matrix(H[:k, :k])
+        else:
+            self.Hk = np.asarray(H)[:k, :k]
+        self.gk = g[:k]
+
+    def system(
+        self, shift: FloatArray
+    ) -> tuple[FloatArray | sp.csc_matrix, FloatArray, FloatArray]:
+        """Reduced ``(H_r, g_r)`` of ``H + diag(shift)`` and the damped ``C^-1`` blocks."""
+        a = len(self.C)
+        C = self.C.copy()
+        i3 = np.arange(3)
+        C[:, i3, i3] += shift[self.sc]
+        Ci = np.asarray(np.linalg.inv(C), dtype=float)
+        BCi = self.B @ Ci
+        S = BCi @ self.B.transpose(0, 2, 1)  # (a, 3, 3) on each end pose's own block
+        gr = self.gk.copy()
+        np.add.at(gr, self.pc.reshape(-1), -np.einsum("aij,aj->ai", BCi, self.gs).reshape(-1))
+        rr = np.broadcast_to(self.pc[:, :, None], (a, 3, 3)).reshape(-1)
+        cc = np.broadcast_to(self.pc[:, None, :], (a, 3, 3)).reshape(-1)
+        k = self.k
+        if sp.issparse(self.Hk):
+            Hr = (self.Hk + sp.csc_matrix((-S.reshape(-1), (rr, cc)), shape=(k, k))).tocsc()
+        else:
+            Hr = np.asarray(self.Hk).copy()
+            np.add.at(Hr, (rr, cc), -S.reshape(-1))
+        return Hr, gr, Ci
+
+    def back(self, delta_k: FloatArray, Ci: FloatArray) -> FloatArray:
+        """Return the full step from the kept part ``delta_k`` (``H_r delta_k = -g_r``)."""
+        rhs = -self.gs - np.einsum("aji,aj->ai", self.B, delta_k[self.pc])
+        out = np.empty(self.k + 3 * len(self.C))
+        out[: self.k] = delta_k
+        out[self.sc.reshape(-1)] = np.einsum("aij,aj->ai", Ci, rhs).reshape(-1)
+        return out
+
+
 def _apply(
     X: FloatArray, Q: FloatArray, S: FloatArray, delta: FloatArray, layout: Layout
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -564,7 +646,9 @@ def solve(
     -------
     Solution
         ``info`` is the Gauss-Newton information matrix ``J^T W J`` at the optimum (dense
-        for small problems, sparse CSC otherwise).
+        for small problems, sparse CSC otherwise), with the private start poses
+        (``layout.n_private``) marginalized out: over the first ``n_var - 3 n_private``
+        columns.
     """
     X = np.array(X0, dtype=float).reshape(-1, 3)
     Q = np.array(Q0, dtype=float).reshape(-1, 2)
@@ -581,6 +665,7 @@ def solve(
     converged = False
     it = 0
     perm: IntArray | None = None
+    private = motion is not None and layout.n_private > 0
     H, g = _normal_equations(r, rows, cols, vals, n_var, _huber_weights(r, nm, k), dense)
     while it < max_iterations:
         it += 1
@@ -590,12 +675,23 @@ def solve(
             dH = H.diagonal()
         dH = np.maximum(dH, 1e-12 * max(float(dH.max()), 1.0))
         band = None
-        if not dense:
+        red = _Reduced(H, g, layout, motion) if motion is not None and private else None
+        if not dense and red is None:
             band = _BandSystem(H, perm)
             perm = band.perm  # the pattern is the same at every iteration
         accepted = False
         for _ in range(12):
-            if dense:
+            if red is not None:
+                Hr, gr, Ci = red.system(lam * dH)
+                shift = lam * dH[: red.k]
+                if isinstance(Hr, np.ndarray):
+                    dk = -_factor_solve(Hr + np.diag(shift), gr)
+                else:
+                    band = _BandSystem(Hr, perm)
+                    perm = band.perm
+                    dk = -_sparse_step(Hr, gr, shift, band)
+                delta = red.back(dk, Ci)
+            elif dense:
                 delta = -_factor_solve(H + np.diag(lam * dH), g)
             else:
                 delta = -_sparse_step(H, g, lam * dH, band)
@@ -618,6 +714,8 @@ def solve(
         if decrease <= tolerance * max(cost, 1e-300) or float(np.abs(delta).max()) < 1e-9:
             converged = True
             break
+    if motion is not None and private:
+        H = _Reduced(H, g, layout, motion).system(np.zeros(n_var))[0]
     return Solution(X, Q, H, cost, it, converged, S)
 
 
@@ -975,7 +1073,7 @@ def pose_information(
     """
     H = np.asarray(info.toarray() if isinstance(info, sp.spmatrix) else info, dtype=float)
     c = layout.pose_cols[fidx].reshape(-1)
-    s = layout.start_cols[layout.start_cols >= 0].reshape(-1)
+    s = layout.start_cols[(layout.start_cols >= 0) & (layout.start_cols < len(H))].reshape(-1)
     A = H[np.ix_(c, c)]
     if len(s):
         Bm = H[np.ix_(c, s)]
@@ -1029,8 +1127,10 @@ def localize_joint(
         X0[prep.home] = 0.0
     fidx = np.flatnonzero(free)
     pri, motion, _, joint = split_priors(prior, part, fidx, None, params, use_fix=params.fix_prior)
+    in_joint = np.zeros(len(motion), dtype=bool)
+    in_joint[joint.start_idx[joint.start_idx >= 0]] = True
     layout = Layout.create(
-        free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known
+        free, np.zeros(len(prep.landmarks), dtype=bool), len(motion), ~motion.known, ~in_joint
     )
     Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
     sol = solve(
