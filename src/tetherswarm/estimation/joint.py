@@ -6,9 +6,19 @@ The ``joint`` estimator solves one nonlinear least-squares problem over the pose
 ``min  1/2 sum_i |W_i (X_i - X̄_i)|^2 + 1/2 sum_m ((h_m(X) - z_m) / sigma_m)^2``
 
 where ``X̄_i`` is the dead-reckoned prior (``W_i^T W_i = P_i^-1``, the full 3x3 covariance,
-floored), and the measurements are every inter-member and member-landmark distance and
-bearing (eqs. 7-9); the home base is fixed at ``[0, 0, 0]`` and landmarks at their known
-positions. It is solved by Levenberg-Marquardt on the normal equations with a vectorised
+floored, centred at the belief's mean), and the measurements are every inter-member and
+member-landmark distance and bearing (eqs. 7-9); the home base is fixed at ``[0, 0, 0]`` and
+landmarks at their known positions. Two refinements of the prior term (both on by default):
+
+- a member that made one command since its belief was Gaussian is weighed exactly, in noise
+  space (:class:`MotionPrior`): its start pose ``S_i`` is an extra unknown with the start
+  belief's Gaussian, and the command contributes ``|z(S_i, X_i)|^2``, the three standard-normal
+  draws that lead from ``S_i`` to ``X_i`` (:func:`~tetherswarm.models.motion.command_noise`);
+  start poses coupled to nothing else are eliminated block by block in every step;
+- the members localized together last keep their *joint* information (:class:`JointPrior`,
+  from ``Estimate.info``), so the next prior knows how their errors are correlated.
+
+It is solved by Levenberg-Marquardt on the normal equations with a vectorised
 sparse Jacobian and a sparse LU (``scipy.sparse.linalg.splu``) — not scipy's
 ``least_squares``, whose default lsmr tolerances stop early on 1,000-pose problems (DESIGN).
 Marginal covariances are the 3x3 diagonal blocks of the inverse information matrix, solved
