@@ -8,6 +8,8 @@ the batch problem over every reading since the placement.
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from tetherswarm.control.interfaces import Commands, Executed, Measurements
@@ -175,3 +177,21 @@ def test_one_command_since_the_fix_keeps_the_correlations():
     print(f"\n[fix prior after a move] marginal - fix squared error {d.mean():.1f} "
           f"± {half:.1f} mm^2")  # fmt: skip
     assert d.mean() > half
+
+
+def test_an_unusable_fix_falls_back_to_the_marginals():
+    """A fix whose information is not positive definite (numerically broken) is not used:
+    the estimate equals the one with ``fix_prior=False``."""
+    t = tether_trial(rng=np.random.default_rng(25))
+    _, b = _sequential(t, [t.measurements], JOINT)
+    assert b.fix is not None
+    broken = dataclasses.replace(b.fix, info=-np.eye(len(b.fix.info)))
+    bb = dataclasses.replace(b, fix=broken)
+    again = t.sim.sense()
+    a = localize(again, bb, t.world, t.sensing, JOINT)
+    m = localize(again, bb, t.world, t.sensing, MARGINAL)
+    np.testing.assert_array_equal(a.X_GM, m.X_GM)
+    np.testing.assert_array_equal(a.cov, m.cov)
+    # ... while the intact fix does change the estimate.
+    c = localize(again, b, t.world, t.sensing, JOINT)
+    assert not np.allclose(c.X_GM, m.X_GM)
