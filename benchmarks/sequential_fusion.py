@@ -1,12 +1,15 @@
-"""Why the `joint` estimator lags in the closed loop: its estimate becomes the next prior
-member by member, and the members' cross-correlations are lost.
+"""Why the `joint` estimator lagged in the closed loop before commit d77e9c1: its estimate
+became the next prior member by member, and the members' cross-correlations were lost.
 
 A straight tether of Appendix A (500 mm, 5 sensors, open-loop placement from the home base,
 calibrated noise) stands still and senses ``K`` times, each time with fresh reading noise.
 Three ways to use the readings:
 
-- ``sequential joint``: what the controller does — localize, make the estimate the belief
-  (``Belief.replace``: marginal 3x3 covariances), localize again from it;
+- ``sequential joint``: what the controller did — localize, make the estimate the belief
+  with marginal 3x3 covariances only (``Belief.replace`` without the joint information),
+  localize again from it;
+- ``sequential joint, fix prior``: what it does now — the estimate's joint information is
+  kept (``Belief.replace(..., joint=...)``) and is the next prior;
 - ``batch joint``: one joint problem over the placement prior and all readings so far (the
   exact posterior the sequential one approximates);
 - ``sequential paper``: the paper estimator, used as the controller uses it.
@@ -34,14 +37,8 @@ from tetherswarm.simulation import SimulatedSwarm
 from tetherswarm.world import World
 
 JOINT = LocalizerParams(method="joint")
+MARGINAL = LocalizerParams(method="joint", fix_prior=False)
 PAPER = LocalizerParams(method="paper")
-
-
-def concat(ms: list[Measurements]) -> Measurements:
-    """All readings of several sensings as one set."""
-    names = ("observer", "target", "distance", "bearing",
-             "lm_observer", "lm_index", "lm_distance", "lm_bearing")  # fmt: skip
-    return Measurements.from_arrays(*(np.concatenate([getattr(m, a) for m in ms]) for a in names))
 
 
 def placed_tether(rng: np.random.Generator) -> tuple[SimulatedSwarm, World, Belief, np.ndarray]:
@@ -65,11 +62,12 @@ def trial(rng: np.random.Generator, k: int) -> dict[str, np.ndarray] | None:
     """One static tether sensed ``k`` times; None if the first estimate is not connected."""
     sim, world, prior, truth = placed_tether(rng)
     sensings = [sim.sense() for _ in range(k)]
-    out = {key: np.zeros(k) for key in ("seq", "batch", "paper", "cm_seq", "cm_batch", "nees")}
-    b_joint, b_paper = prior, prior
+    keys = ("seq", "fix", "batch", "paper", "cm_seq", "cm_batch", "nees", "nees_fix")
+    out = {key: np.zeros(k) for key in keys}
+    b_joint, b_fix, b_paper = prior, prior, prior
     members = np.arange(1, 6)
     for i in range(k):
-        est = localize(sensings[i], b_joint, world, SensingModel(), JOINT)
+        est = localize(sensings[i], b_joint, world, SensingModel(), MARGINAL)
         if i == 0 and not est.localized[1:].all():
             return None
         e = est.X_GM[1:] - truth[1:]
@@ -80,10 +78,20 @@ def trial(rng: np.random.Generator, k: int) -> dict[str, np.ndarray] | None:
             np.einsum("ki,ki->k", e, np.linalg.solve(est.cov[1:], e[..., None])[..., 0])
         )
         b_joint = b_joint.replace(members, est.X_GM[1:], est.cov[1:])
+        est_f = localize(sensings[i], b_fix, world, SensingModel(), JOINT)
+        ef = est_f.X_GM[1:] - truth[1:]
+        ef[:, 2] = wrap_angle(ef[:, 2])
+        out["fix"][i] = np.mean(np.sum(ef[:, :2] ** 2, axis=1))
+        out["nees_fix"][i] = np.mean(
+            np.einsum("ki,ki->k", ef, np.linalg.solve(est_f.cov[1:], ef[..., None])[..., 0])
+        )
+        joint = None if est_f.info is None else (est_f.info_members, est_f.info)
+        b_fix = b_fix.replace(members, est_f.X_GM[1:], est_f.cov[1:], joint)
         est_p = localize(sensings[i], b_paper, world, SensingModel(), PAPER)
         out["paper"][i] = np.mean(np.sum((est_p.X_GM[1:, :2] - truth[1:, :2]) ** 2, axis=1))
         b_paper = b_paper.replace(members, est_p.X_GM[1:], est_p.cov[1:])
-        est_b = localize(concat(sensings[: i + 1]), prior, world, SensingModel(), JOINT)
+        batch = Measurements.concatenate(sensings[: i + 1])
+        est_b = localize(batch, prior, world, SensingModel(), JOINT)
         eb = est_b.X_GM[1:, :2] - truth[1:, :2]
         out["batch"][i] = np.mean(np.sum(eb**2, axis=1))
         out["cm_batch"][i] = np.sum(eb.mean(axis=0) ** 2)
@@ -101,15 +109,18 @@ def main() -> None:
     ok = [r for r in rows if r is not None]
     print(f"{len(ok)} of {a.trials} tethers connected; {a.sensings} sensings each (seed {a.seed})")
     print("sensing                      " + " ".join(f"{i + 1:6d}" for i in range(a.sensings)))
-    for key, label in (("seq", "sequential joint, RMS [mm]"), ("batch", "batch joint, RMS [mm]"),
-                       ("paper", "sequential paper, RMS [mm]"),
-                       ("cm_seq", "sequential joint, common mode"),
-                       ("cm_batch", "batch joint, common mode")):  # fmt: skip
+    rows_out = (
+        ("seq", "sequential joint, RMS [mm]"), ("fix", "seq. joint + fix prior, RMS"),
+        ("batch", "batch joint, RMS [mm]"), ("paper", "sequential paper, RMS [mm]"),
+        ("cm_seq", "sequential joint, common mode"), ("cm_batch", "batch joint, common mode"),
+    )  # fmt: skip
+    for key, label in rows_out:
         v = np.sqrt(np.mean([r[key] for r in ok], axis=0))
         print(f"{label:29s}" + " ".join(f"{x:6.2f}" for x in v))
-    nees = np.mean([r["nees"] for r in ok], axis=0)
-    print(f"{'sequential joint, NEES (3)':29s}" + " ".join(f"{x:6.1f}" for x in nees))
-
+    nees_rows = (("nees", "sequential joint, NEES (3)"), ("nees_fix", "seq. + fix prior, NEES (3)"))
+    for key, label in nees_rows:
+        nees = np.mean([r[key] for r in ok], axis=0)
+        print(f"{label:29s}" + " ".join(f"{x:6.1f}" for x in nees))
 
 if __name__ == "__main__":
     main()

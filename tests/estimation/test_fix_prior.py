@@ -33,12 +33,6 @@ MARGINAL = LocalizerParams(method="joint", fix_prior=False)
 SENSORS = np.arange(1, 6)
 
 
-def _concat(ms: list[Measurements]) -> Measurements:
-    names = ("observer", "target", "distance", "bearing",
-             "lm_observer", "lm_index", "lm_distance", "lm_bearing")  # fmt: skip
-    return Measurements.from_arrays(*(np.concatenate([getattr(m, a) for m in ms]) for a in names))
-
-
 def _sequential(t, sensings, params):
     """Localize after each sensing, the estimate becoming the belief as the controller does."""
     b = t.prior
@@ -118,7 +112,7 @@ def test_sequential_fixes_equal_the_batch_posterior():
         seq, _ = _sequential(t, sensings, JOINT)
         if not seq[0].localized[1:].all():
             continue
-        batch = localize(_concat(sensings), t.prior, t.world, t.sensing, JOINT)
+        batch = localize(Measurements.concatenate(sensings), t.prior, t.world, t.sensing, JOINT)
         marg, _ = _sequential(t, sensings, MARGINAL)
         d = _err(seq[-1], batch.X_GM)
         diffs.append(np.sum(d[:, :2] ** 2))

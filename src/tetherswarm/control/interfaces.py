@@ -12,6 +12,7 @@ sensor, then the ``n_R`` swarm robots, then the ``n_S`` mobile sensors.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -207,6 +208,13 @@ class Measurements:
 
     def __len__(self) -> int:
         return len(self.observer) + len(self.lm_observer)
+
+    @staticmethod
+    def concatenate(sets: Sequence[Measurements]) -> Measurements:
+        """All readings of several sensings (at least one) as one set, e.g. for a batch problem."""
+        names = ("observer", "target", "distance", "bearing",
+                 "lm_observer", "lm_index", "lm_distance", "lm_bearing")  # fmt: skip
+        return Measurements(*(np.concatenate([getattr(m, a) for m in sets]) for a in names))
 
     def involving(self, members: ArrayLike) -> Measurements:
         """Only the readings whose observer and target are all in ``members``."""

@@ -1084,11 +1084,9 @@ def pose_information(
     H = np.asarray(info.toarray() if isinstance(info, sp.spmatrix) else info, dtype=float)
     c = layout.pose_cols[fidx].reshape(-1)
     s = layout.start_cols[(layout.start_cols >= 0) & (layout.start_cols < len(H))].reshape(-1)
-    A = H[np.ix_(c, c)]
-    if len(s):
-        Bm = H[np.ix_(c, s)]
-        A = A - Bm @ np.linalg.solve(H[np.ix_(s, s)], Bm.T)
-    return 0.5 * (A + A.T)
+    idx = np.concatenate([c, s])
+    keep = np.arange(len(idx) // 3) < len(fidx)
+    return schur_keep(H[np.ix_(idx, idx)], keep)
 
 
 def anchored(prep: Prepared) -> NDArray[np.bool_]:
