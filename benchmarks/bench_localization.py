@@ -18,11 +18,11 @@ import time
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

@@ -57,7 +57,9 @@ def compare(quick: bool = False) -> dict[str, Any]:
     plans = []
     for name, world, cents, params in worlds():
         t0 = time.perf_counter()
-        graph = VisibilityGraph(world, clearance=params.clearance)
+        graph = VisibilityGraph(
+            world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+        )
         t_build = time.perf_counter() - t0
         rrt = RRTStarPlanner(world, clearance=params.clearance, seed=params.seed)
         region = world.region(known_only=True)

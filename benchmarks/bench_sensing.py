@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 import shapely
 
-from tetherswarm.control.interfaces import Roster
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import random_topology

@@ -21,12 +21,12 @@ import scipy.sparse as sp
 import shapely
 from scipy.sparse.csgraph import connected_components
 
-from tetherswarm.control.interfaces import HOME, Measurements, Roster
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
 from tetherswarm.geometry.se2 import relative_range_bearing, wrap_angle
+from tetherswarm.interface.swarm_io import HOME, Measurements, Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration, random_topology

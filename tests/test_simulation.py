@@ -11,8 +11,8 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
-from tetherswarm.control.interfaces import Commands, Roster, SwarmIO
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from tetherswarm.control.interfaces import HOME, Commands, Executed, Measurements, Roster
 from tetherswarm.geometry.regions import Region
+from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Measurements, Roster
 from tetherswarm.models.motion import TURN_FRACTION, MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import HOME_BASE_ID, World

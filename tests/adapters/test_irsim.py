@@ -17,8 +17,8 @@ from tetherswarm.adapters.irsim import (
     IrSimSwarm,
     irsim_noise_alpha,
 )
-from tetherswarm.control.interfaces import Commands, Roster, SwarmIO
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm
@@ -71,7 +71,7 @@ def test_import_is_lazy_quiet_and_keeps_the_matplotlib_backend():
         matplotlib.use("svg")
         import numpy as np
         import tetherswarm.adapters.irsim as a
-        from tetherswarm.control.interfaces import Roster
+        from tetherswarm.interface.swarm_io import Roster
         from tetherswarm.models.motion import MotionModel
         from tetherswarm.models.sensing import SensingModel
         from tetherswarm.world import World

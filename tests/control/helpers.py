@@ -9,8 +9,8 @@ from typing import Any
 import numpy as np
 
 from tetherswarm.control.controller import initial_poses
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
 from tetherswarm.experiments.scenario import Setup, builtin_scenario_path, load_scenario
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
 from tetherswarm.simulation import SimulatedSwarm

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
-from tetherswarm.control.interfaces import Roster
+from tetherswarm.interface.swarm_io import Roster
 
 from .helpers import Recorder, make_sim, packaged
 

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
 from tetherswarm.control.log import Checkpoint
 from tetherswarm.control.stages import (
     node_tolerance,
@@ -18,6 +17,7 @@ from tetherswarm.control.stages import (
     tether_chain,
 )
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 
 from .helpers import Recorder, make_sim
 

@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 
 from tetherswarm.control.controller import run_tether_strategy
-from tetherswarm.control.interfaces import Executed, Roster
 from tetherswarm.control.log import Event, RunLog
 from tetherswarm.control.replanning import (
     REMEDIES,
@@ -31,6 +30,7 @@ from tetherswarm.estimation.metrics import motion_error
 from tetherswarm.experiments.faults import SwitchFailure
 from tetherswarm.experiments.scenario import Setup
 from tetherswarm.geometry.regions import Region
+from tetherswarm.interface.swarm_io import Executed, Roster
 from tetherswarm.models.swarm import SwarmConfiguration
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan, PlannerParams

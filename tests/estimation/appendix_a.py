@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Commands, Measurements, Roster
 from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.interface.swarm_io import Commands, Measurements, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

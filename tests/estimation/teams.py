@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Measurements, Roster
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.swarm_io import Measurements, Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

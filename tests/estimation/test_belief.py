@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetherswarm.control.interfaces import Commands, Executed, Roster
 from tetherswarm.estimation.belief import Belief, gaussian_trig_moments, propagate
 from tetherswarm.geometry.se2 import rot2, wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Executed, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

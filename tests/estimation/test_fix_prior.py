@@ -12,7 +12,6 @@ import dataclasses
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Commands, Executed, Measurements
 from tetherswarm.estimation.belief import (
     AT_FIX,
     OFF_FIX,
@@ -23,6 +22,7 @@ from tetherswarm.estimation.belief import (
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
 

@@ -4,13 +4,13 @@ import numpy as np
 import pytest
 from scipy.optimize import least_squares
 
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.crlb import crlb
 from tetherswarm.estimation.joint import GaussPrior, Layout, linearize, prepare
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

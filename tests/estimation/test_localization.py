@@ -4,11 +4,11 @@ import dataclasses
 import numpy as np
 import pytest
 
-from tetherswarm.control.interfaces import Commands, Measurements, Roster
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Measurements, Roster
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.paper import superimpose, weighted_procrustes
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import transform_points, wrap_angle
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

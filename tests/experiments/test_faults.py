@@ -12,7 +12,6 @@ import pytest
 
 from tetherswarm.cli import main
 from tetherswarm.control.controller import initial_poses
-from tetherswarm.control.interfaces import Commands, Roster
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
@@ -26,6 +25,7 @@ from tetherswarm.experiments.faults import (
 )
 from tetherswarm.experiments.monte_carlo import StudyOptions, get_study
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+from tetherswarm.interface.swarm_io import Commands, Roster
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan, Tether
 from tetherswarm.simulation import SimulatedSwarm

@@ -113,7 +113,9 @@ def test_world_bounds_are_walls_and_unknown_obstacles_are_ignored() -> None:
         np.array([[140.0, -50.0], [160.0, -50.0], [160.0, 50.0], [140.0, 50.0]]), known=False
     )
     world = World.create((0.0, -100.0, 200.0, 100.0), obstacles=(wall, hidden))
-    path, length = shortest_path([50, 0], [180, 0], world, clearance=5.0)
+    path, length = shortest_path(
+        [50, 0], [180, 0], world.region(known_only=True), clearance=5.0, bounds=world.bounds
+    )
     assert np.isfinite(length)
     assert np.all(path[:, 1] <= 100.0 - 5.0 + 1e-9) and np.all(path[:, 1] >= -100.0)
     assert np.max(path[:, 1]) >= 60.0 + 5.0 - 1e-9
@@ -138,3 +140,9 @@ def test_points_at_arc_length_lie_on_the_polyline() -> None:
     path = np.array([[0.0, 0.0], [3.0, 4.0], [3.0, 10.0]])
     pts = points_at_arc_length(path, [0.0, 2.5, 5.0, 8.0, 11.0, 50.0])
     assert np.allclose(pts, [[0, 0], [1.5, 2.0], [3, 4], [3, 7], [3, 10], [3, 10]])
+
+
+def test_a_world_is_refused_with_a_message_saying_what_to_pass() -> None:
+    world = World.create((0.0, -100.0, 200.0, 100.0))
+    with pytest.raises(TypeError, match=r"VisibilityGraph: obstacles must be a Region, got World"):
+        VisibilityGraph(world, clearance=5.0)  # type: ignore[arg-type]

@@ -14,8 +14,8 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.geometry.se2 import transform_points, wrap_angle
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

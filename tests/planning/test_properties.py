@@ -95,7 +95,9 @@ def test_every_tether_satisfies_the_chain_invariants(seed: int, sf: float) -> No
     rng = np.random.default_rng(seed)
     world = _random_world(rng)
     params = PlannerParams(safety_factor=sf, clearance=float(rng.choice([0.0, 5.0, 10.0])))
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     region = world.region(known_only=True)
     for p_GC in _random_path(rng, world, 4)[1:]:
         for lid, p_GL in world.connectivity_points.items():
@@ -128,7 +130,9 @@ def test_straight_tethers_have_eq13_nodes_on_the_line(
     u = np.array([math.cos(gamma), math.sin(gamma)])
     p_GL = np.array([-100.0, 50.0])
     p_GC = p_GL + length * u
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     c = form_tether(
         "L0",
         p_GL,

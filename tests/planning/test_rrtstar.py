@@ -23,7 +23,8 @@ def test_rrtstar_is_within_a_few_percent_of_the_exact_path(start, goal) -> None:
     from tetherswarm.planning.rrtstar import RRTStarPlanner
 
     world = World.create((-300, -300, 300, 300), obstacles=(WALL, TRIANGLE))
-    exact = VisibilityGraph(world, clearance=5.0).path(start, goal)[1]
+    graph = VisibilityGraph(world.region(known_only=True), clearance=5.0, bounds=world.bounds)
+    exact = graph.path(start, goal)[1]
     path, length = RRTStarPlanner(world, clearance=5.0, seed=3, iterations=2500).path(start, goal)
     assert exact <= length <= 1.05 * exact
     assert np.allclose(path[0], start) and np.allclose(path[-1], goal)

@@ -43,7 +43,9 @@ def test_straight_tether_follows_eqs_11_to_14() -> None:
         (-1000, -1000, 1000, 1000), landmarks=(Landmark("L1", np.array([100.0, -50.0])),)
     )
     params = PlannerParams(sensing_range=200.0, safety_factor=2.5)
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     p_GL, p_GC = np.array([100.0, -50.0]), np.array([-310.0, 260.0])
     c = form_tether(
         "L1",
@@ -71,7 +73,9 @@ def test_a_tether_around_an_obstacle_corner_puts_a_node_on_the_corner() -> None:
     wall = Obstacle(np.array([[100.0, -300.0], [104.0, -300.0], [104.0, 20.0], [100.0, 20.0]]))
     world = World.create((-400, -400, 400, 400), obstacles=(wall,))
     params = PlannerParams(clearance=5.0)
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     region = world.region(known_only=True)
     path, length = graph.path(np.zeros(2), np.array([200.0, -100.0]))
     n13 = n_tether_nodes(length, params.sensing_range, params.safety_factor)

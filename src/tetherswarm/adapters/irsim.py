@@ -1,6 +1,6 @@
 """IR-SIM backend: the swarm-sensor team as IR-SIM differential-drive robots.
 
-:class:`IrSimSwarm` is a :class:`~tetherswarm.control.interfaces.SwarmIO` with the constructor
+:class:`IrSimSwarm` is a :class:`~tetherswarm.interface.swarm_io.SwarmIO` with the constructor
 and public surface of :class:`~tetherswarm.simulation.SimulatedSwarm`, but the truth lives in
 an IR-SIM environment (PyPI ``ir-sim``, the ``irsim`` extra) built from our
 :class:`~tetherswarm.world.World`:
@@ -42,8 +42,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import HOME, Commands, Executed, Roster
 from tetherswarm.errors import TetherswarmError
+from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

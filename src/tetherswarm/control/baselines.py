@@ -16,7 +16,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.control.controller import initial_poses
-from tetherswarm.control.interfaces import SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, PlacementRecord, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.stages import (
@@ -28,6 +27,7 @@ from tetherswarm.control.stages import (
     move_round,
 )
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.swarm_io import SwarmIO
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration

@@ -10,7 +10,7 @@ For every desired configuration ``C_i`` (``i = 1..n_c``) of a :class:`Plan`:
    the centroid);
 3. **closed-loop swarm-motion**: Algorithm 1 (:func:`~tetherswarm.control.stages.closed_loop`).
 
-The controller sees only :class:`~tetherswarm.control.interfaces.SwarmIO`, the plan, the
+The controller sees only :class:`~tetherswarm.interface.swarm_io.SwarmIO`, the plan, the
 models and its own :class:`~tetherswarm.estimation.belief.Belief` (information barrier).
 """
 
@@ -22,12 +22,12 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import HOME, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.stages import Team, closed_loop, place_tether, tether_chain
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.swarm_io import HOME, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration

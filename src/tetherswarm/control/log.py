@@ -203,7 +203,7 @@ class RunLog:
     belief : Belief or None
         The team's belief at the end.
     n_execute, n_sense, n_localize : int
-        Calls made through :class:`~tetherswarm.control.interfaces.SwarmIO` and to the
+        Calls made through :class:`~tetherswarm.interface.swarm_io.SwarmIO` and to the
         estimator.
     timings : dict of str to float
         Wall-clock seconds spent in ``simulation`` (execute), ``sensing`` and

@@ -62,7 +62,6 @@ import numpy as np
 import shapely
 from numpy.typing import ArrayLike, NDArray
 
-from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.control.log import Event
 from tetherswarm.control.stages import (
     MIN_MOVE,
@@ -73,6 +72,7 @@ from tetherswarm.control.stages import (
     tether_chain,
 )
 from tetherswarm.errors import InfeasibleError, RunAborted
+from tetherswarm.interface.swarm_io import HOME, Measurements
 from tetherswarm.models.swarm import SwarmConfiguration
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan, PlannerParams, Tether

@@ -1,7 +1,7 @@
 """The stages of the tether strategy (paper IV.B) and sensor correction (IV.C (i)).
 
 A :class:`Team` is the controller's side of one run: the door to the robots
-(:class:`~tetherswarm.control.interfaces.SwarmIO`), the team's :class:`Belief`, the models
+(:class:`~tetherswarm.interface.swarm_io.SwarmIO`), the team's :class:`Belief`, the models
 whose noise parameters the team knows, and the :class:`RunLog` being written. The stage
 functions below move the team through it:
 
@@ -23,7 +23,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import (
+from tetherswarm.control.log import Checkpoint, ConfigurationLog, Event, PlacementRecord, RunLog
+from tetherswarm.control.params import ControllerParams
+from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.estimation.localization import localize
+from tetherswarm.estimation.metrics import estimated_motion_error
+from tetherswarm.estimation.types import Estimate
+from tetherswarm.interface.swarm_io import (
     HOME,
     Commands,
     Executed,
@@ -31,12 +37,6 @@ from tetherswarm.control.interfaces import (
     Roster,
     SwarmIO,
 )
-from tetherswarm.control.log import Checkpoint, ConfigurationLog, Event, PlacementRecord, RunLog
-from tetherswarm.control.params import ControllerParams
-from tetherswarm.estimation.belief import Belief, propagate
-from tetherswarm.estimation.localization import localize
-from tetherswarm.estimation.metrics import estimated_motion_error
-from tetherswarm.estimation.types import Estimate
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.planning.types import Plan, Tether

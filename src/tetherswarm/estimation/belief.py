@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tetherswarm.control.interfaces import HOME, Executed
+from tetherswarm.interface.swarm_io import HOME, Executed
 from tetherswarm.models.motion import MotionModel, arc_double_integrals, arc_integrals
 
 FloatArray = NDArray[np.float64]

@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tetherswarm.control.interfaces import Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.joint import (
     Layout,
@@ -30,6 +29,7 @@ from tetherswarm.estimation.joint import (
     split_priors,
 )
 from tetherswarm.estimation.types import LocalizerParams
+from tetherswarm.interface.swarm_io import Measurements
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 

@@ -37,7 +37,6 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import splu
 
-from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.joint import (
     DENSE_LIMIT,
@@ -57,6 +56,7 @@ from tetherswarm.estimation.joint import (
 )
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import HOME, Measurements
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 

@@ -40,10 +40,10 @@ from scipy.linalg import cho_solve_banded, cholesky_banded, solve_triangular
 from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
-from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import AT_FIX, ONE_COMMAND, Belief, schur_keep
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import HOME, Measurements
 from tetherswarm.models.motion import EXACT_DRIFT_LIMIT, command_error_moments, command_noise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World

@@ -1,6 +1,6 @@
 """Swarm localization: one entry point for the ``paper`` and ``joint`` estimators.
 
-The estimator consumes only what :class:`~tetherswarm.control.interfaces.SwarmIO` provides
+The estimator consumes only what :class:`~tetherswarm.interface.swarm_io.SwarmIO` provides
 (the readings of :meth:`sense`) and the team's own belief (dead-reckoned from the executed
 commands, or the previous estimate): never the simulator's truth (the information barrier
 of DESIGN.md).
@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tetherswarm.control.interfaces import Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.types import Estimate, LocalizerParams
+from tetherswarm.interface.swarm_io import Measurements
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 

@@ -71,7 +71,6 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.joint import (
     GaussPrior,
@@ -86,6 +85,7 @@ from tetherswarm.estimation.joint import (
 )
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import compose, invert, rot2, transform_points, wrap_angle
+from tetherswarm.interface.swarm_io import HOME, Measurements
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 

@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import Commands, Roster
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.monte_carlo import fresh_generator
 from tetherswarm.experiments.store import Row
+from tetherswarm.interface.swarm_io import Commands, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import HOME_BASE_ID, Landmark, World

@@ -35,11 +35,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow
 from tetherswarm.experiments.studies import STUDIES, content_hash, register
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.planning.types import Plan, Tether
 
 FloatArray = NDArray[np.float64]

@@ -81,11 +81,11 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.errors import ScenarioError
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import transform_points
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration, random_ptp_path, random_topology

@@ -21,7 +21,6 @@ from numpy.typing import NDArray
 
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
 from tetherswarm.errors import RunAborted
@@ -31,6 +30,7 @@ from tetherswarm.estimation.metrics import (
     motion_error,
     motion_performance,
 )
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
 from tetherswarm.simulation import ConnectivitySample, SimulatedSwarm

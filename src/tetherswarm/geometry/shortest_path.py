@@ -13,11 +13,12 @@ Two rules make the graph usable near obstacles:
   corner's chord) still has a path: the edges *incident to that endpoint* are checked against
   the real, uninflated obstacles instead of the inflated ones. Every other edge keeps the full
   clearance. An endpoint strictly inside a real obstacle has no path (length ``inf``).
-- **Bounds.** When a :class:`~tetherswarm.world.World` is given, the outside of its bounds is
-  an obstacle too (inflated inwards by the clearance), so paths stay inside the world.
+- **Bounds.** When ``bounds`` ``(xmin, ymin, xmax, ymax)`` are given, the outside of that box
+  is an obstacle too (inflated inwards by the clearance), so paths stay inside it.
 
-For a :class:`~tetherswarm.world.World` only its *known* obstacles are used: planners never
-see the unknown ones.
+The obstacles are a :class:`~tetherswarm.geometry.regions.Region`; a planner passes a world's
+*known* obstacles and its bounds (``world.region(known_only=True)``, ``world.bounds``), so it
+never sees the unknown ones.
 """
 
 from __future__ import annotations
@@ -30,9 +31,9 @@ from scipy.sparse.csgraph import dijkstra
 from shapely.geometry.base import BaseGeometry
 
 from tetherswarm.geometry.regions import Region
-from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
+Bounds = tuple[float, float, float, float]
 
 #: Mitre limit of the inflation: joins sharper than this are bevelled (two vertices).
 _MITRE_LIMIT = 2.0
@@ -62,24 +63,42 @@ def _ring_vertices(geometry: BaseGeometry) -> FloatArray:
     return np.vstack(out) if out else np.zeros((0, 2))
 
 
+def _check_region(obstacles: object, where: str) -> Region:
+    if not isinstance(obstacles, Region):
+        raise TypeError(
+            f"{where}: obstacles must be a Region, got {type(obstacles).__name__} (for a World "
+            "pass world.region(known_only=True) and bounds=world.bounds)"
+        )
+    return obstacles
+
+
 def inflate(
-    region_or_world: Region | World, clearance: float
-) -> tuple[Region, Region, tuple[float, float, float, float] | None]:
+    obstacles: Region, clearance: float, bounds: Bounds | None = None
+) -> tuple[Region, Region, Bounds | None]:
     """Real and clearance-inflated obstacle regions (see the module notes).
+
+    Parameters
+    ----------
+    obstacles : Region
+        The obstacles.
+    clearance : float
+        Inflation distance [mm], ``>= 0``.
+    bounds : tuple, optional
+        ``(xmin, ymin, xmax, ymax)`` [mm]: the outside of this box is an obstacle too.
 
     Returns
     -------
     real : Region
-        The obstacles (known ones of a World), plus the outside of a World's bounds.
+        The obstacles, plus the outside of the bounds.
     inflated : Region
         The same inflated by ``clearance`` (mitred joins); the bounds shrink by it.
     bounds : tuple or None
-        A World's bounds.
+        The bounds, as floats.
     """
-    if isinstance(region_or_world, World):
-        obstacles = region_or_world.region(known_only=True).geometry
-        xmin, ymin, xmax, ymax = region_or_world.bounds
-        bounds: tuple[float, float, float, float] | None = (xmin, ymin, xmax, ymax)
+    obstacles_geometry = _check_region(obstacles, "inflate").geometry
+    if bounds is not None:
+        xmin, ymin, xmax, ymax = (float(b) for b in bounds)
+        bounds = (xmin, ymin, xmax, ymax)
         margin = max(xmax - xmin, ymax - ymin) + 10.0 * (clearance + 1.0)
         outer = shapely.box(xmin - margin, ymin - margin, xmax + margin, ymax + margin)
         inner = shapely.box(xmin, ymin, xmax, ymax)
@@ -87,16 +106,14 @@ def inflate(
         inner_shrunk = inner.buffer(-clearance, join_style="mitre") if clearance else inner
         frame_inflated = shapely.difference(outer, inner_shrunk)
     else:
-        obstacles = region_or_world.geometry
-        bounds = None
         frame = frame_inflated = None
-    if obstacles.is_empty or clearance == 0.0:
-        inflated_obstacles = obstacles
+    if obstacles_geometry.is_empty or clearance == 0.0:
+        inflated_obstacles = obstacles_geometry
     else:
-        inflated_obstacles = obstacles.buffer(
+        inflated_obstacles = obstacles_geometry.buffer(
             clearance, join_style="mitre", mitre_limit=_MITRE_LIMIT
         )
-    real = obstacles if frame is None else shapely.union(obstacles, frame)
+    real = obstacles_geometry if frame is None else shapely.union(obstacles_geometry, frame)
     inflated = (
         inflated_obstacles
         if frame_inflated is None
@@ -110,15 +127,17 @@ class VisibilityGraph:
 
     Parameters
     ----------
-    region_or_world : Region or World
-        The obstacles. A World contributes its known obstacles and its bounds.
+    obstacles : Region
+        The obstacles.
     clearance : float
         Inflation distance [mm], ``>= 0``.
+    bounds : tuple, optional
+        ``(xmin, ymin, xmax, ymax)`` [mm]: paths stay inside this box.
 
     Attributes
     ----------
     real : Region
-        The real obstacles (plus the outside of a World's bounds).
+        The real obstacles (plus the outside of the bounds).
     inflated : Region
         The inflated obstacles (the bounds shrunk by the clearance).
     p_V : (V, 2) ndarray
@@ -139,11 +158,15 @@ class VisibilityGraph:
     (4.828427, [[-2.0, 0.0], [-1.0, -1.0], [1.0, -1.0], [2.0, 0.0]])
     """
 
-    def __init__(self, region_or_world: Region | World, *, clearance: float) -> None:
+    def __init__(
+        self, obstacles: Region, *, clearance: float, bounds: Bounds | None = None
+    ) -> None:
         if not clearance >= 0.0:
             raise ValueError(f"clearance: must be >= 0, got {clearance}")
         self.clearance = float(clearance)
-        self.real, self.inflated, self.bounds = inflate(region_or_world, clearance)
+        self.real, self.inflated, self.bounds = inflate(
+            _check_region(obstacles, "VisibilityGraph"), clearance, bounds
+        )
         inflated = self.inflated.geometry
 
         p_V = _ring_vertices(inflated)
@@ -286,7 +309,12 @@ class VisibilityGraph:
 
 
 def shortest_path(
-    p_start: ArrayLike, p_goal: ArrayLike, region_or_world: Region | World, *, clearance: float
+    p_start: ArrayLike,
+    p_goal: ArrayLike,
+    obstacles: Region,
+    *,
+    clearance: float,
+    bounds: Bounds | None = None,
 ) -> tuple[FloatArray, float]:
     """Shortest obstacle-free path between two points (exact visibility graph).
 
@@ -297,11 +325,13 @@ def shortest_path(
     ----------
     p_start, p_goal : (2,) array_like
         End points [mm].
-    region_or_world : Region or World
-        Obstacles (a World contributes its known obstacles and its bounds).
+    obstacles : Region
+        The obstacles.
     clearance : float
         Obstacles are inflated by this much [mm] (see the module notes for endpoints inside
         the inflation).
+    bounds : tuple, optional
+        ``(xmin, ymin, xmax, ymax)`` [mm]: the path stays inside this box.
 
     Returns
     -------
@@ -314,7 +344,7 @@ def shortest_path(
     >>> round(shortest_path([0, 0], [3, 4], Region([]), clearance=5.0)[1], 9)
     5.0
     """
-    return VisibilityGraph(region_or_world, clearance=clearance).path(p_start, p_goal)
+    return VisibilityGraph(obstacles, clearance=clearance, bounds=bounds).path(p_start, p_goal)
 
 
 def polyline_length(path: ArrayLike) -> float:

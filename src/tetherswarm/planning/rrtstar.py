@@ -54,7 +54,12 @@ class RRTStarPlanner:
         iterations: int = 4000,
         bounds: tuple[float, float, float, float] | None = None,
     ) -> None:
-        self.real, self.inflated, world_bounds = inflate(region_or_world, clearance)
+        if isinstance(region_or_world, World):
+            obstacles = region_or_world.region(known_only=True)
+            world_bounds: tuple[float, float, float, float] | None = region_or_world.bounds
+        else:
+            obstacles, world_bounds = region_or_world, None
+        self.real, self.inflated, world_bounds = inflate(obstacles, clearance, world_bounds)
         self.bounds = bounds or world_bounds
         self.seed = int(seed)
         self.iterations = int(iterations)

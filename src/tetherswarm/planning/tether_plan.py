@@ -197,7 +197,9 @@ def plan_tethers(
         )
     k0 = ids.index(initial_connectivity)
 
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     path_function: PathFunction
     if params.path_method == "rrtstar":
         from tetherswarm.planning.rrtstar import RRTStarPlanner

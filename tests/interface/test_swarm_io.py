@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tetherswarm.control.interfaces import Commands, Measurements, Roster
+from tetherswarm.interface.swarm_io import Commands, Measurements, Roster
 
 
 def test_roster_numbering_is_a_partition() -> None:
@@ -56,3 +56,26 @@ def test_measurements_involving_keeps_readings_within_the_subset() -> None:
     assert sub.lm_observer.tolist() == [1, 3] and sub.lm_index.tolist() == [0, 1]
     assert len(sub) == 5
     assert len(z.involving([])) == 0
+
+
+@pytest.mark.parametrize(
+    "name",
+    ["HOME", "Commands", "Executed", "Measurements", "Roster", "SwarmIO", "FloatArray", "IntArray"],
+)
+def test_the_old_location_still_gives_the_same_objects_with_a_warning(name: str) -> None:
+    import tetherswarm.control.interfaces as old
+    import tetherswarm.interface.swarm_io as new
+
+    with pytest.warns(DeprecationWarning, match=f"control.interfaces.{name} moved to"):
+        obj = getattr(old, name)
+    assert obj is getattr(new, name)
+
+
+def test_the_old_location_warns_on_from_import_and_rejects_unknown_names() -> None:
+    with pytest.warns(DeprecationWarning, match="moved to tetherswarm.interface.swarm_io.Roster"):
+        from tetherswarm.control.interfaces import Roster as OldRoster
+    assert OldRoster is Roster
+    import tetherswarm.control.interfaces as old
+
+    with pytest.raises(AttributeError, match="has no attribute 'Nothing'"):
+        old.Nothing  # noqa: B018
