@@ -54,7 +54,7 @@ def gtsam_solve(meas, prior: Belief, sensing: SensingModel, params: LocalizerPar
     """The joint problem in GTSAM; returns (X (n, 3), graph, values-builder, seconds)."""
     import gtsam
 
-    from tetherswarm.estimation.joint import floor_cov
+    from tetherswarm.estimation.problem import floor_cov
 
     n = len(prior.X_GM)
     graph = gtsam.NonlinearFactorGraph()
@@ -103,19 +103,21 @@ def gtsam_error(graph, X: np.ndarray) -> float:
 
 def joint_lm_only(meas, prior: Belief, world: World, sensing: SensingModel) -> float:
     """Seconds of our Levenberg-Marquardt alone (no marginal covariances), as GTSAM's."""
-    from tetherswarm.estimation import joint as J
+    from tetherswarm.estimation.factors import GaussPrior, Layout
+    from tetherswarm.estimation.problem import floor_cov, prepare
+    from tetherswarm.estimation.solver import solve
 
     params = LocalizerParams(method="joint")
     n = len(prior.X_GM)
     t0 = time.perf_counter()
-    prep = J.prepare(meas, n, world, sensing, None)
+    prep = prepare(meas, n, world, sensing, None)
     free = np.ones(n, dtype=bool)
     free[0] = False
     X0 = prior.X_GM.copy()
     X0[0] = 0.0
-    pri = J.GaussPrior.from_cov(np.arange(1, n), X0[1:], J.floor_cov(prior.cov[1:], params))
-    layout = J.Layout.create(free, np.zeros(0, dtype=bool))
-    J.solve(X0, np.zeros((0, 2)), prep.graph, pri, layout, max_iterations=params.max_iterations)
+    pri = GaussPrior.from_cov(np.arange(1, n), X0[1:], floor_cov(prior.cov[1:], params))
+    layout = Layout.create(free, np.zeros(0, dtype=bool))
+    solve(X0, np.zeros((0, 2)), prep.graph, pri, layout, max_iterations=params.max_iterations)
     return time.perf_counter() - t0
 
 

@@ -73,7 +73,8 @@ def first_order_terms(t: Trial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     poses known, so the unknowns are the sensors' poses); ``g = D^T r_p`` with ``r_p`` the
     prior residuals at the true poses and ``D`` their Jacobian.
     """
-    from tetherswarm.estimation.joint import Layout, linearize, prepare, split_priors
+    from tetherswarm.estimation.factors import Layout, linearize
+    from tetherswarm.estimation.problem import prepare, split_priors
     from tetherswarm.estimation.types import LocalizerParams
 
     n = len(t.truth)

@@ -6,8 +6,9 @@ from scipy.optimize import least_squares
 
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.crlb import crlb
-from tetherswarm.estimation.joint import GaussPrior, Layout, linearize, prepare
+from tetherswarm.estimation.factors import GaussPrior, Layout, linearize
 from tetherswarm.estimation.localization import localize
+from tetherswarm.estimation.problem import prepare
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
 from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
@@ -327,7 +328,8 @@ def test_gaussian_motion_prior_option_ignores_the_record():
 def test_eliminating_private_start_poses_changes_nothing_but_the_size():
     """Identity: solving with the private start poses eliminated block by block (Schur)
     gives the optimum and pose marginals of solving with them as plain unknowns."""
-    from tetherswarm.estimation.joint import solve, split_priors
+    from tetherswarm.estimation.problem import split_priors
+    from tetherswarm.estimation.solver import solve
 
     meas, prior, _, _, world, sensing, _ = _moved_team(14, (3.0, 0.02))
     prep = prepare(meas, 5, world, sensing, None)

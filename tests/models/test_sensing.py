@@ -14,10 +14,10 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import LineString, Point, Polygon
 
-from tetherswarm.geometry.se2 import transform_points, wrap_angle
+from tetherswarm.geometry.se2 import relative_range_bearing, transform_points, wrap_angle
 from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
-from tetherswarm.models.sensing import SensingModel
+from tetherswarm.models.sensing import SensingModel, range_bearing_jacobian
 from tetherswarm.simulation import SimulatedSwarm
 from tetherswarm.world import Landmark, Obstacle, World, WorldError
 
@@ -255,3 +255,37 @@ def test_landmark_readings_use_the_landmark_variance_scale() -> None:
         r = np.concatenate(res)
         assert abs(r.mean()) <= 4 * sigma / np.sqrt(len(r))
         assert abs(r.std(ddof=1) - sigma) <= 4 * sigma / np.sqrt(len(r))
+
+
+def _finite_difference_jacobian(X_GA: np.ndarray, p_GB: np.ndarray, step: float) -> np.ndarray:
+    """Central differences of the geometric model (se2.relative_range_bearing), (k, 2, 5)."""
+    z = np.concatenate([X_GA, p_GB], axis=1)  # (k, 5): x_A, y_A, theta_A, x_B, y_B
+    J = np.zeros((len(z), 2, 5))
+    for j in range(5):
+        hi, lo = z.copy(), z.copy()
+        hi[:, j] += step
+        lo[:, j] -= step
+        d_hi, b_hi = relative_range_bearing(hi[:, :3], hi[:, 3:])
+        d_lo, b_lo = relative_range_bearing(lo[:, :3], lo[:, 3:])
+        J[:, 0, j] = (d_hi - d_lo) / (2 * step)
+        J[:, 1, j] = wrap_angle(b_hi - b_lo) / (2 * step)
+    return J
+
+
+def test_range_bearing_jacobian_matches_finite_differences_of_the_model() -> None:
+    rng = np.random.default_rng(11)
+    X_GA = np.column_stack([rng.uniform(-300, 300, (50, 2)), rng.uniform(-np.pi, np.pi, 50)])
+    p_GB = X_GA[:, :2] + rng.uniform(20, 200, (50, 1)) * np.column_stack(
+        [np.cos(a := rng.uniform(-np.pi, np.pi, 50)), np.sin(a)]
+    )
+    sd, sb = rng.uniform(0.5, 3.0, 50), rng.uniform(0.01, 0.05, 50)
+    d, b, H = range_bearing_jacobian(X_GA, p_GB, sigma_distance=sd, sigma_bearing=sb)
+    d_ref, b_ref = relative_range_bearing(X_GA, p_GB)
+    assert np.allclose(d, d_ref, rtol=1e-12)
+    assert np.allclose(wrap_angle(b - b_ref), 0.0, atol=1e-12)
+    J = _finite_difference_jacobian(X_GA, p_GB, step=1e-4)
+    whitened = J / np.stack([sd, sb], axis=1)[:, :, None]
+    assert np.allclose(H, whitened, rtol=1e-6, atol=1e-9)
+    # The plain Jacobian (sigma 1) is the finite-difference one, signs and all.
+    _, _, H1 = range_bearing_jacobian(X_GA, p_GB)
+    assert np.allclose(H1, J, rtol=1e-6, atol=1e-9)

@@ -4,7 +4,7 @@ For Gaussian readings ``z = h(X) + v`` and a Gaussian prior ``X ~ N(X̄, P)``, t
 information at poses ``X`` is ``J_h(X)^T Σ^-1 J_h(X) + P^-1``; its inverse bounds the
 covariance of any unbiased estimator (with the prior, the Bayesian bound of the MAP
 problem). With the exact motion prior of the ``joint`` estimator (a member one command
-from a Gaussian start: :class:`~tetherswarm.estimation.joint.MotionPrior`), ``P^-1`` is
+from a Gaussian start: :class:`~tetherswarm.estimation.factors.MotionPrior`), ``P^-1`` is
 replaced by the information of that prior, ``D^T D`` of the command's noise draws ``z(S,
 X)`` and the start pose's Gaussian, at the true start and end poses, and the bound on ``X``
 is a marginal of the inverse over both. ``J_h`` is the Jacobian of the noise-free model
@@ -20,14 +20,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tetherswarm.estimation.belief import Belief
-from tetherswarm.estimation.joint import (
-    Layout,
-    _normal_equations,
-    linearize,
-    marginal_blocks,
-    prepare,
-    split_priors,
-)
+from tetherswarm.estimation.factors import Layout, linearize, normal_equations
+from tetherswarm.estimation.problem import prepare, split_priors
+from tetherswarm.estimation.solver import DENSE_LIMIT, marginal_blocks
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.interface.swarm_io import Measurements
 from tetherswarm.models.sensing import SensingModel
@@ -73,32 +68,9 @@ def _information(
     )
     Q = world.p_GL[prep.landmarks] if len(prep.landmarks) else np.zeros((0, 2))
     r, rows, cols, vals, _ = linearize(X.copy(), Q, prep.graph, pri, layout, motion, S)
-    use_dense = layout.n_var <= 240 if dense is None else dense
-    H, _ = _normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), use_dense)
+    use_dense = layout.n_var <= DENSE_LIMIT if dense is None else dense
+    H, _ = normal_equations(r, rows, cols, vals, layout.n_var, np.ones(len(r)), use_dense)
     return H, layout
-
-
-def fisher_information(
-    X_GM: ArrayLike,
-    measurements_pattern: Measurements,
-    prior_cov: ArrayLike,
-    world: World,
-    sensing: SensingModel,
-    *,
-    params: LocalizerParams | None = None,
-    prior: Belief | None = None,
-    start_X_GM: ArrayLike | None = None,
-) -> FloatArray:
-    """Fisher information over the poses of members ``1..n-1``, then any start poses.
-
-    Columns ``0..3(n-1)-1`` are the poses; after them come the start poses of exact motion
-    priors whose start is uncertain, if any (see :func:`crlb`).
-    """
-    H, _ = _information(
-        X_GM, measurements_pattern, prior_cov, world, sensing, params, dense=True,
-        prior=prior, start_X_GM=start_X_GM,
-    )  # fmt: skip
-    return np.asarray(H)
 
 
 def crlb(

@@ -38,22 +38,17 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import splu
 
 from tetherswarm.estimation.belief import Belief
-from tetherswarm.estimation.joint import (
-    DENSE_LIMIT,
+from tetherswarm.estimation.factors import (
     GaussPrior,
     Graph,
     Layout,
-    _cost,
-    _factor_solve,
-    _huber_weights,
-    _normal_equations,
-    anchored,
-    floor_cov,
+    huber_weights,
     linearize,
-    marginal_blocks,
-    prepare,
-    solve,
+    normal_equations,
+    robust_cost,
 )
+from tetherswarm.estimation.problem import anchored, floor_cov, prepare
+from tetherswarm.estimation.solver import DENSE_LIMIT, factor_solve, marginal_blocks, solve
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
 from tetherswarm.interface.swarm_io import HOME, Measurements
@@ -157,12 +152,12 @@ def _localize_sub_swarm(
     if relinearize_only:
         X = X_start.copy()
         r, rows, cols, vals, nm = linearize(X, np.zeros((0, 2)), graph, pri, layout)
-        Hs, gs = _normal_equations(
-            r, rows, cols, vals, layout.n_var, _huber_weights(r, nm, huber), False
+        Hs, gs = normal_equations(
+            r, rows, cols, vals, layout.n_var, huber_weights(r, nm, huber), False
         )
         H = _dense(Hs)
         grad = np.asarray(gs, dtype=float)
-        cost, it = _cost(r, nm, huber), 0
+        cost, it = robust_cost(r, nm, huber), 0
     else:
         sol = solve(
             X_start,
@@ -220,14 +215,14 @@ def _lm(
     def normal(
         r: FloatArray, J: sp.csr_matrix, nm: int
     ) -> tuple[FloatArray | sp.csc_matrix, FloatArray]:
-        w = np.sqrt(_huber_weights(r, nm, k))
+        w = np.sqrt(huber_weights(r, nm, k))
         Jw = sp.diags(w) @ J
         H = (Jw.T @ Jw).tocsc()
         return (H.toarray() if dense else H), np.asarray(Jw.T @ (w * r))
 
     x = x0.copy()
     r, J, nm = lin(x)
-    cost = _cost(r, nm, k)
+    cost = robust_cost(r, nm, k)
     H, g = normal(r, J, nm)
     if n_var == 0:
         return x, H, cost, 0
@@ -242,12 +237,12 @@ def _lm(
                 A: FloatArray | sp.csc_matrix = np.asarray(H) + np.diag(lam * dH)
             else:
                 A = sp.csc_matrix(H + sp.diags(lam * dH, format="csc"))
-            delta = -_factor_solve(A, g)
+            delta = -factor_solve(A, g)
             xn = x.copy()
             xn[free] += delta[cols[free]]
             xn[:, 2] = wrap_angle(xn[:, 2])
             rn, Jn, _ = lin(xn)
-            cn = _cost(rn, nm, k)
+            cn = robust_cost(rn, nm, k)
             if np.isfinite(cn) and cn <= cost:
                 accepted = True
                 break

@@ -72,17 +72,9 @@ from scipy import sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from tetherswarm.estimation.belief import Belief
-from tetherswarm.estimation.joint import (
-    GaussPrior,
-    Graph,
-    Layout,
-    Prepared,
-    _factor_solve,
-    floor_cov,
-    marginal_blocks,
-    prepare,
-    solve,
-)
+from tetherswarm.estimation.factors import GaussPrior, Graph, Layout
+from tetherswarm.estimation.problem import Prepared, floor_cov, prepare
+from tetherswarm.estimation.solver import factor_solve, marginal_blocks, solve
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import compose, invert, rot2, transform_points, wrap_angle
 from tetherswarm.interface.swarm_io import HOME, Measurements
@@ -324,7 +316,7 @@ def _propagate(
     Gu[:, 0, 2] = ch
     Gu[:, 3, 0] = Gu[:, 4, 1] = w[:m] / sup.total
     if layout.n_var:
-        Y = np.asarray(_factor_solve(topo.info, np.ascontiguousarray(G.T)))  # (n_var, 5)
+        Y = np.asarray(factor_solve(topo.info, np.ascontiguousarray(G.T)))  # (n_var, 5)
         cov_g = G @ Y
     else:
         Y = np.zeros((0, 5))

@@ -2,6 +2,8 @@
 
 ``expected`` is the noise-free measurement model ``h``; ``sample`` adds the noise. Planners,
 the Cramér-Rao bound and tests use ``expected``; only the simulator uses ``sample``.
+:func:`range_bearing_jacobian` is ``h`` with its Jacobian, whitened by the noise, from which
+the estimators build their range-bearing factors.
 """
 
 from __future__ import annotations
@@ -120,3 +122,52 @@ class SensingModel:
             out = rng.random(d.shape) < self.outlier_fraction
             zd = np.where(out, zd * self.outlier_scale, zd)
         return np.maximum(d + self.sigma_distance * zd, 0.0)
+
+
+def range_bearing_jacobian(
+    X_GA: ArrayLike,
+    p_GB: ArrayLike,
+    *,
+    sigma_distance: ArrayLike = 1.0,
+    sigma_bearing: ArrayLike = 1.0,
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Return the model ``h`` of eq. (7) and its Jacobian, each row divided by its noise sigma.
+
+    Parameters
+    ----------
+    X_GA : (k, 3) array_like
+        Observer poses [mm, rad].
+    p_GB : (k, 2) array_like
+        Observed points [mm].
+    sigma_distance, sigma_bearing : float or (k,) array_like
+        Noise standard deviations [mm], [rad] that whiten the Jacobian (1: the plain one).
+
+    Returns
+    -------
+    distance : (k,) ndarray
+        ``|p_GB - p_GA|`` [mm], floored at ``1e-6`` so the Jacobian stays finite.
+    bearing : (k,) ndarray
+        ``atan2(dy, dx) - theta_A`` [rad], *not* wrapped: a residual wraps its difference.
+    H : (k, 2, 5) ndarray
+        ``d(distance / sigma_distance)`` (row 0) and ``d(bearing / sigma_bearing)`` (row 1)
+        with respect to ``(x_A, y_A, theta_A, x_B, y_B)``.
+
+    >>> d, b, H = range_bearing_jacobian([[0.0, 0.0, 0.0]], [[3.0, 4.0]])
+    >>> float(d[0]), H[0].round(2).tolist()
+    (5.0, [[-0.6, -0.8, 0.0, 0.6, 0.8], [0.16, -0.12, -1.0, -0.16, 0.12]])
+    """
+    X = np.asarray(X_GA, dtype=float).reshape(-1, 3)
+    p = np.asarray(p_GB, dtype=float).reshape(-1, 2)
+    dx = p[:, 0] - X[:, 0]
+    dy = p[:, 1] - X[:, 1]
+    rho2 = np.maximum(dx * dx + dy * dy, 1e-12)
+    rho = np.sqrt(rho2)
+    sd = np.broadcast_to(np.asarray(sigma_distance, dtype=float), rho.shape)
+    sb = np.broadcast_to(np.asarray(sigma_bearing, dtype=float), rho.shape)
+    fd = 1.0 / (rho * sd)
+    fb = 1.0 / (rho2 * sb)
+    H = np.zeros((len(rho), 2, 5))
+    H[:, 0, 0], H[:, 0, 1], H[:, 0, 3], H[:, 0, 4] = -dx * fd, -dy * fd, dx * fd, dy * fd
+    H[:, 1, 0], H[:, 1, 1], H[:, 1, 2] = dy * fb, -dx * fb, -1.0 / sb
+    H[:, 1, 3], H[:, 1, 4] = -dy * fb, dx * fb
+    return rho, np.arctan2(dy, dx) - X[:, 2], H
