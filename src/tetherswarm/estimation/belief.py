@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tetherswarm.interface.swarm_io import HOME, Executed
-from tetherswarm.models.motion import MotionModel, arc_double_integrals, arc_integrals
+from tetherswarm.models.motion import ErrorMoments, MotionModel, carry_error_moments
 
 FloatArray = NDArray[np.float64]
 ComplexArray = NDArray[np.complex128]
@@ -243,24 +243,8 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
     The believed pose is the nominal motion (:meth:`MotionModel.nominal`), ``X' = [x + d
     cos h, y + d sin h, h]`` with ``h = theta + t``. The true pose differs by errors whose
     moments follow exactly (no linearisation), since every heading error is a sum of
-    independent Gaussians: with ``z, δ`` the position (complex, G) and heading errors
-    before the command, turn error ``ε ~ N(0, σ_t^2)``, drift ``β ~ N(0, a)`` and odometer
-    ``s = d (1 + k ζ)`` (:mod:`tetherswarm.models.motion`), the new errors are
-    ``δ' = δ + ε + β`` and ``z' = z + Δ``, ``Δ = e^{ih} (s e^{iδ} W - d)``,
-    ``W = ∫_0^1 e^{i(ε + β u)} du``. Characteristic functions give, in terms of
-    ``E W = e^{-σ_t^2/2} J_0(1)``, ``E|W|^2 = I_1``, ``E W^2 = e^{-2σ_t^2} I_2``
-    (:func:`~tetherswarm.models.motion.arc_integrals`) and ``V = E δ^2``:
-
-    - ``E|z'|^2 = E|z|^2 + 2 Re(e^{ih} d (conj(E[z e^{-iδ}]) E W - conj(E z)))
-      + d^2 ((1 + k^2) I_1 - 2 e^{-V/2} E W + 1)``;
-    - ``E z'^2 = E z^2 + 2 e^{ih} d (E[z e^{iδ}] E W - E z)
-      + e^{2ih} d^2 ((1 + k^2) e^{-2V} E W^2 - 2 e^{-V/2} E W + 1)``;
-    - ``E[z' δ'] = E[z δ] + i e^{ih} d e^{-v/2} (v J_0(1) + a J_1(1))``, ``v = V + σ_t^2``;
-      ``E δ'^2 = v + a``;
-    - and the moments kept in :attr:`Belief.trig`, with ``η = E e^{i(ε + β)}``:
-      ``E z' = E z + e^{ih} d (e^{-v/2} J_0(1) - 1)``,
-      ``E[z' e^{iδ'}] = E[z e^{iδ}] η + e^{ih} d (e^{-2V - 2σ_t^2} (J_0(2) - J_0(1))
-      - e^{-V/2} η)``, ``E[z' e^{-iδ'}] = E[z e^{-iδ}] η + e^{ih} d (J_0(1) - e^{-V/2} η)``.
+    independent Gaussians: :func:`~tetherswarm.models.motion.carry_error_moments` carries
+    the second moments and the moments kept in :attr:`Belief.trig` through each command.
 
     The covariance returned is the mean square about the believed pose; to first order it
     is the familiar ``F P F^T + R Q R^T``. It is exact for commands that do not depend on
@@ -281,42 +265,27 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
     P0 = belief.cov[m]
     mu, K, L = belief.trig_moments()[m].T
     X1 = motion.nominal(X0, turn, d)
-    u = np.exp(1j * (X0[:, 2] + turn))  # the commanded heading
-    # Moments of the errors before the command.
-    V = P0[:, 2, 2]
-    A = P0[:, 0, 0] + P0[:, 1, 1]  # E|z|^2
-    B = P0[:, 0, 0] - P0[:, 1, 1] + 2j * P0[:, 0, 1]  # E z^2
-    c = P0[:, 0, 2] + 1j * P0[:, 1, 2]  # E[z δ]
-    # The command's noise.
+    # Moments of the errors before the command: E|z|^2, E z^2, E[z δ], E δ^2.
+    before = ErrorMoments(
+        P0[:, 0, 0] + P0[:, 1, 1],
+        P0[:, 0, 0] - P0[:, 1, 1] + 2j * P0[:, 0, 1],
+        P0[:, 0, 2] + 1j * P0[:, 1, 2],
+        P0[:, 2, 2],
+        mu, K, L,
+    )  # fmt: skip
     st2 = motion.turn_sigma(turn) ** 2
-    a = (motion.noise.k_drift * d) ** 2
-    k2 = motion.noise.k_dist**2
-    j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
-    i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
-    EW = np.exp(-0.5 * st2) * j0_1
-    EW2 = np.exp(-2.0 * st2) * i2
-    ev = np.exp(-0.5 * V)  # E e^{iδ}
-    e2v = np.exp(-2.0 * V)  # E e^{2iδ}
-    eta = np.exp(-0.5 * (st2 + a))  # E e^{i(ε + β)}
-    v = V + st2
-    A1 = A + 2.0 * np.real(u * d * (np.conj(L) * EW - np.conj(mu))) + d**2 * (
-        (1.0 + k2) * i1 - 2.0 * ev * EW + 1.0
+    after = carry_error_moments(
+        before, X0[:, 2] + turn, d, st2, motion.noise.k_dist, motion.noise.k_drift
     )
-    B1 = B + 2.0 * u * d * (K * EW - mu) + u**2 * d**2 * (
-        (1.0 + k2) * e2v * EW2 - 2.0 * ev * EW + 1.0
-    )
-    c1 = c + 1j * u * d * np.exp(-0.5 * v) * (v * j0_1 + a * j1_1)
-    mu1 = mu + u * d * (ev * EW - 1.0)
-    # E[W e^{i(ε+β)}] = e^{-2σ_t^2} (J_0(2) - J_0(1)); E[W e^{-i(ε+β)}] = J_0(1).
-    K1 = K * eta + u * d * (e2v * np.exp(-2.0 * st2) * (j0_2 - j0_1) - ev * eta)
-    L1 = L * eta + u * d * (j0_1 - ev * eta)
+    A1, B1, c1 = after.abs2, after.sq, after.cross
+    mu1, K1, L1 = after.mean, after.rot_plus, after.rot_minus
     P1 = np.empty_like(P0)
     P1[:, 0, 0] = 0.5 * (A1 + B1.real)
     P1[:, 1, 1] = 0.5 * (A1 - B1.real)
     P1[:, 0, 1] = P1[:, 1, 0] = 0.5 * B1.imag
     P1[:, 0, 2] = P1[:, 2, 0] = c1.real
     P1[:, 1, 2] = P1[:, 2, 1] = c1.imag
-    P1[:, 2, 2] = v + a
+    P1[:, 2, 2] = after.var_heading
     X = belief.X_GM.copy()
     P = belief.cov.copy()
     moved = belief.moved.copy()

@@ -358,6 +358,92 @@ def arc_double_integrals(
     return i1, i2
 
 
+@dataclass(frozen=True, eq=False)
+class ErrorMoments:
+    """Exact moments of pose errors, with positions as complex numbers ``z = e_x + i e_y``.
+
+    ``z`` is the position error (G) and ``δ`` the heading error of a pose about its nominal
+    value; all fields are ``(n,)`` arrays.
+
+    Parameters
+    ----------
+    abs2 : E|z|^2 [mm^2]
+    sq : E z^2 (complex) [mm^2]
+    cross : E[z δ] (complex) [mm rad]
+    var_heading : E δ^2 [rad^2]
+    mean : E z (complex) [mm]
+    rot_plus, rot_minus : E[z e^{iδ}], E[z e^{-iδ}] (complex) [mm]
+    """
+
+    abs2: FloatArray
+    sq: NDArray[np.complex128]
+    cross: NDArray[np.complex128]
+    var_heading: FloatArray
+    mean: NDArray[np.complex128]
+    rot_plus: NDArray[np.complex128]
+    rot_minus: NDArray[np.complex128]
+
+
+def carry_error_moments(
+    before: ErrorMoments,
+    heading: ArrayLike,
+    distance: ArrayLike,
+    var_turn: ArrayLike,
+    k_dist: ArrayLike,
+    k_drift: ArrayLike,
+) -> ErrorMoments:
+    """Moments of the errors after one command, exactly, from those before it.
+
+    The command turns to the commanded ``heading`` ``h`` [rad] and drives ``distance`` ``d``
+    [mm]; its turn error has variance ``var_turn`` ``σ_t^2`` [rad^2]. With ``z, δ`` the
+    errors before, turn error ``ε ~ N(0, σ_t^2)``, drift ``β ~ N(0, a)``, ``a = (k_drift
+    d)^2``, and odometer ``s = d (1 + k_dist ζ)``, the errors after are ``δ' = δ + ε + β``
+    and ``z' = z + Δ``, ``Δ = e^{ih} (s e^{iδ} W - d)``, ``W = ∫_0^1 e^{i(ε + β u)} du``.
+    Characteristic functions give, in terms of ``E W = e^{-σ_t^2/2} J_0(1)``,
+    ``E|W|^2 = I_1``, ``E W^2 = e^{-2σ_t^2} I_2`` (:func:`arc_integrals`) and ``V = E δ^2``:
+
+    - ``E|z'|^2 = E|z|^2 + 2 Re(e^{ih} d (conj(E[z e^{-iδ}]) E W - conj(E z)))
+      + d^2 ((1 + k^2) I_1 - 2 e^{-V/2} E W + 1)``;
+    - ``E z'^2 = E z^2 + 2 e^{ih} d (E[z e^{iδ}] E W - E z)
+      + e^{2ih} d^2 ((1 + k^2) e^{-2V} E W^2 - 2 e^{-V/2} E W + 1)``;
+    - ``E[z' δ'] = E[z δ] + i e^{ih} d e^{-v/2} (v J_0(1) + a J_1(1))``, ``v = V + σ_t^2``;
+      ``E δ'^2 = v + a``;
+    - with ``η = E e^{i(ε + β)}``: ``E z' = E z + e^{ih} d (e^{-v/2} J_0(1) - 1)``,
+      ``E[z' e^{iδ'}] = E[z e^{iδ}] η + e^{ih} d (e^{-2V - 2σ_t^2} (J_0(2) - J_0(1))
+      - e^{-V/2} η)``, ``E[z' e^{-iδ'}] = E[z e^{-iδ}] η + e^{ih} d (J_0(1) - e^{-V/2} η)``.
+
+    Exact for commands that do not depend on the errors of the same command, from errors
+    whose moments are known (``z, δ`` need not be Gaussian).
+    """
+    u = np.exp(1j * np.asarray(heading, dtype=float))  # the commanded heading
+    d = np.asarray(distance, dtype=float)
+    st2 = np.asarray(var_turn, dtype=float)
+    A, B, c, V = before.abs2, before.sq, before.cross, before.var_heading
+    mu, K, L = before.mean, before.rot_plus, before.rot_minus
+    a = (np.asarray(k_drift, dtype=float) * d) ** 2
+    k2 = np.asarray(k_dist, dtype=float) ** 2
+    j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
+    i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
+    EW = np.exp(-0.5 * st2) * j0_1
+    EW2 = np.exp(-2.0 * st2) * i2
+    ev = np.exp(-0.5 * V)  # E e^{iδ}
+    e2v = np.exp(-2.0 * V)  # E e^{2iδ}
+    eta = np.exp(-0.5 * (st2 + a))  # E e^{i(ε + β)}
+    v = V + st2
+    A1 = A + 2.0 * np.real(u * d * (np.conj(L) * EW - np.conj(mu))) + d**2 * (
+        (1.0 + k2) * i1 - 2.0 * ev * EW + 1.0
+    )
+    B1 = B + 2.0 * u * d * (K * EW - mu) + u**2 * d**2 * (
+        (1.0 + k2) * e2v * EW2 - 2.0 * ev * EW + 1.0
+    )
+    c1 = c + 1j * u * d * np.exp(-0.5 * v) * (v * j0_1 + a * j1_1)
+    mu1 = mu + u * d * (ev * EW - 1.0)
+    # E[W e^{i(ε+β)}] = e^{-2σ_t^2} (J_0(2) - J_0(1)); E[W e^{-i(ε+β)}] = J_0(1).
+    K1 = K * eta + u * d * (e2v * np.exp(-2.0 * st2) * (j0_2 - j0_1) - ev * eta)
+    L1 = L * eta + u * d * (j0_1 - ev * eta)
+    return ErrorMoments(A1, B1, c1, v + a, mu1, K1, L1)
+
+
 #: Largest drift standard deviation ``k_drift * d`` [rad] of a command whose noise draws
 #: :func:`command_noise` recovers: half the drift is the angle between the chord and the
 #: end heading, unique while it stays well inside ``(-pi, pi)`` (3 sigma < pi / 2 here).
