@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from tetherswarm.experiments.monte_carlo import StudyOptions, mean_ci, open_executor, spawn_keys
+from tetherswarm.estimation.metrics import mean_ci
+from tetherswarm.experiments.monte_carlo import StudyOptions, open_executor, spawn_keys
 from tetherswarm.models.motion import MotionNoise
 
 #: Target: the paper's open-loop p_m (Table I): sample mean, sample std, 99 % CI of the mean.
@@ -166,13 +167,15 @@ def fit_family(
             hi = s
     values = pm[np.isfinite(pm)]
     mean, std, ci_lo, ci_hi = mean_ci(values)
+    if len(values) < 2:  # one trial: no spread, a point interval
+        std, ci_lo, ci_hi = 0.0, mean, mean
     return FamilyFit(
         family=family,
         scale=s,
         noise=noise_at(s),
         mean=mean,
-        std=float(std or 0.0),
-        ci99=(float(ci_lo or mean), float(ci_hi or mean)),
+        std=float(std),
+        ci99=(float(ci_lo), float(ci_hi)),
         runs=len(values),
         evaluations=evaluations,
     )
