@@ -15,7 +15,11 @@ Layout (``PRAGMA user_version`` = :data:`STORE_VERSION`):
 
 The store is written by a single process (the parent of the worker pool), in WAL mode, one
 transaction per finished trial: a trial's rows and its ``trials`` entry land together or not
-at all, so a study killed at any instant resumes without losing or duplicating a trial.
+at all, so a study killed at any instant resumes without losing or duplicating a trial. A
+writer holds an exclusive lock on ``<store>.lock`` from before the store is created until it
+is closed: a second writer is refused with a message (it never computes the same trials
+twice), and concurrent first use cannot race on creating the tables. The kernel releases the
+lock when its process dies, however it dies.
 
 Opening an existing store with other settings is refused (:class:`StoreMismatchError`) with a
 message naming the first difference; a store is never overwritten.
@@ -24,9 +28,12 @@ message naming the first difference; a store is never overwritten.
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
 import sqlite3
+import tempfile
+import urllib.parse
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,8 +64,103 @@ CREATE INDEX IF NOT EXISTS rows_trial ON rows(trial);
 """
 
 
-class StoreMismatchError(TetherswarmError):
+class StoreError(TetherswarmError):
+    """A store that cannot be used: corrupted, read-only, in use by another writer."""
+
+
+class StoreMismatchError(StoreError):
     """A store that was created for another study or with other settings."""
+
+
+def _lock_path(p: Path) -> Path:
+    return p.with_name(p.name + ".lock")
+
+
+def _check_writable_folder(p: Path) -> None:
+    """Check a file can be created next to ``p`` (its ``-wal``, ``-shm``, ``.lock``)."""
+    folder = p.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    if not folder.is_dir():
+        raise StoreError(f"store {p}: {folder} is not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(dir=folder, prefix=".tetherswarm-probe-")
+    except OSError as exc:
+        raise StoreError(
+            f"store {p}: cannot write in the folder {folder} ({exc.strerror or exc}); "
+            "pass another --store"
+        ) from None
+    os.close(fd)
+    os.unlink(probe)
+
+
+def _blank(p: Path) -> bool:
+    """Whether ``p`` is empty, or a store whose creation was cut short.
+
+    (Before creation was atomic): version 0, only our tables, all of them empty.
+    """
+    if p.stat().st_size == 0:
+        return True
+    try:
+        uri = "file:" + urllib.parse.quote(str(p.resolve())) + "?mode=ro"
+        db = sqlite3.connect(uri, uri=True, isolation_level=None)
+        try:
+            version = db.execute("PRAGMA user_version").fetchone()[0]
+            tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+            if version != 0 or not tables <= {"meta", "trials", "rows"}:
+                return False
+            return all(
+                db.execute(f"SELECT COUNT(*) FROM {t}").fetchone()[0] == 0 for t in sorted(tables)
+            )
+        finally:
+            db.close()
+    except sqlite3.DatabaseError:
+        return False
+
+
+def _create(p: Path, meta: Sequence[tuple[str, str]]) -> None:
+    """Create a complete store at ``p`` atomically: built aside, then renamed into place.
+
+    A process killed at any instant leaves either no store or a complete one (with its
+    identity), never a file without tables. The caller holds the writer's lock.
+    """
+    tmp = p.with_name(f".{p.name}.{os.getpid()}.creating")
+    for leftover in (tmp, Path(f"{tmp}-wal"), Path(f"{tmp}-shm")):
+        leftover.unlink(missing_ok=True)
+    db = sqlite3.connect(tmp, isolation_level=None)
+    try:
+        db.execute("PRAGMA journal_mode=WAL")
+        db.executescript(_SCHEMA)
+        db.execute(f"PRAGMA user_version = {STORE_VERSION}")
+        db.execute("BEGIN IMMEDIATE")
+        db.executemany("INSERT INTO meta(key, value) VALUES (?, ?)", meta)
+        db.execute("COMMIT")
+    finally:
+        db.close()  # checkpoints: the WAL is folded into the file and removed
+    for stale in (Path(f"{p}-wal"), Path(f"{p}-shm")):  # of a blank file being replaced
+        stale.unlink(missing_ok=True)
+    os.replace(tmp, p)
+
+
+def _acquire_lock(p: Path) -> int:
+    """Take the writer's lock of store ``p``; return its file descriptor."""
+    lock = _lock_path(p)
+    try:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError as exc:
+        raise StoreError(f"store {p}: cannot create its lock {lock} ({exc.strerror})") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 64).decode("ascii", "replace").strip() or "?"
+        os.close(fd)
+        raise StoreError(
+            f"store {p} is being written by another tetherswarm process (pid {holder}); "
+            "wait for it to finish and re-run to resume, or pass another --store"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, f"{os.getpid()}\n".encode())
+    return fd
 
 
 @dataclass(frozen=True)
@@ -110,9 +212,10 @@ class Store:
     Only the parent process writes; workers return rows to it.
     """
 
-    def __init__(self, path: Path, connection: sqlite3.Connection) -> None:
+    def __init__(self, path: Path, connection: sqlite3.Connection, lock: int | None = None) -> None:
         self.path = path
         self._db = connection
+        self._lock = lock
 
     # --- opening -------------------------------------------------------------------------
     @classmethod
@@ -145,22 +248,35 @@ class Store:
         StoreMismatchError
             The file exists and is not a tetherswarm store, or was created with another
             study, seed, scenario or settings.
+        StoreError
+            The store or its folder is not writable, it is corrupted, or another process is
+            writing it.
         """
         p = Path(path)
         missing = [k for k in IDENTITY_KEYS if k not in identity]
         if missing:
             raise ValueError(f"Store.open: identity lacks {missing}")
         wanted = {k: canonical_json(identity[k]) for k in IDENTITY_KEYS}
-        if p.exists() and p.stat().st_size > 0:
+        cls.check(p, write=True)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        lock = _acquire_lock(p)
+        try:
+            return cls._open_locked(p, wanted, runs, code, lock)
+        except BaseException:
+            os.close(lock)
+            raise
+
+    @classmethod
+    def _open_locked(
+        cls, p: Path, wanted: dict[str, str], runs: int, code: str, lock: int
+    ) -> Store:
+        try:
+            if not p.exists() or _blank(p):
+                _create(p, [*wanted.items(), ("runs", str(runs)), ("code", canonical_json(code))])
             db = cls._connect_existing(p)
-        else:
-            p.parent.mkdir(parents=True, exist_ok=True)
-            db = sqlite3.connect(p, isolation_level=None)
-            db.execute("PRAGMA journal_mode=WAL")
-            db.execute("PRAGMA synchronous=NORMAL")
-            db.executescript(_SCHEMA)
-            db.execute(f"PRAGMA user_version = {STORE_VERSION}")
-        stored = dict(db.execute("SELECT key, value FROM meta").fetchall())
+            stored = dict(db.execute("SELECT key, value FROM meta").fetchall())
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"store {p}: cannot be opened ({exc}); pass another --store") from None
         if not stored:  # new, or killed between creating the tables and writing the identity
             n_trials = db.execute("SELECT COUNT(*) FROM trials").fetchone()[0]
             if n_trials:
@@ -174,7 +290,7 @@ class Store:
                 [*wanted.items(), ("runs", str(runs)), ("code", canonical_json(code))],
             )
             db.execute("COMMIT")
-            return cls(p, db)
+            return cls(p, db, lock)
         for key in IDENTITY_KEYS:
             if stored.get(key) != wanted[key]:
                 db.close()
@@ -185,12 +301,54 @@ class Store:
                 )
         if runs > int(stored.get("runs", "0")):
             db.execute("UPDATE meta SET value = ? WHERE key = 'runs'", (str(runs),))
-        return cls(p, db)
+        return cls(p, db, lock)
+
+    @classmethod
+    def check(cls, path: str | os.PathLike[str], *, write: bool = True) -> set[int] | None:
+        """Check, before any work, that a store can be used; nothing is created.
+
+        Returns
+        -------
+        set of int or None
+            The finished trials of an existing store; None if there is none yet.
+
+        Raises
+        ------
+        StoreError
+            Not a regular file, not a tetherswarm store or corrupted; with ``write``: the
+            store or its folder is read-only.
+        """
+        p = Path(path)
+        if not p.exists() or (p.is_file() and _blank(p)):
+            if write:
+                _check_writable_folder(p)
+            return None
+        if not p.is_file():
+            raise StoreError(f"store {p}: is not a regular file; pass a file name to --store")
+        if write and not os.access(p, os.W_OK):
+            raise StoreError(f"store {p}: is read-only; pass another --store to write a new one")
+        if write:
+            _check_writable_folder(p)
+        db = cls._connect_existing(p, read_only=not write)
+        try:
+            return {r[0] for r in db.execute("SELECT trial FROM trials")}
+        except sqlite3.DatabaseError as exc:  # pragma: no cover - quick_check saw the damage
+            raise StoreError(f"store {p}: is damaged ({exc}); pass another --store") from None
+        finally:
+            db.close()
 
     @staticmethod
-    def _connect_existing(p: Path) -> sqlite3.Connection:
+    def _connect_existing(p: Path, *, read_only: bool = False) -> sqlite3.Connection:
         try:
-            db = sqlite3.connect(p, isolation_level=None)
+            if read_only:
+                uri = "file:" + urllib.parse.quote(str(p.resolve()))
+                try:
+                    db = sqlite3.connect(uri + "?mode=ro", uri=True, isolation_level=None)
+                    db.execute("PRAGMA user_version").fetchone()
+                except sqlite3.OperationalError:  # a WAL store in a read-only folder
+                    db = sqlite3.connect(uri + "?immutable=1", uri=True, isolation_level=None)
+            else:
+                db = sqlite3.connect(p, isolation_level=None, timeout=30.0)
             version = db.execute("PRAGMA user_version").fetchone()[0]
             tables = {r[0] for r in db.execute("SELECT name FROM sqlite_master")}
         except sqlite3.DatabaseError as exc:
@@ -204,21 +362,35 @@ class Store:
                 f"store {p} exists and is not a tetherswarm store (version {version}); "
                 "pass another --store (an existing file is never overwritten)"
             )
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute("PRAGMA synchronous=NORMAL")
+        try:
+            problems = [r[0] for r in db.execute("PRAGMA quick_check")]
+            if not read_only:
+                db.execute("PRAGMA journal_mode=WAL")
+                db.execute("PRAGMA synchronous=NORMAL")
+        except sqlite3.DatabaseError as exc:
+            db.close()
+            raise StoreError(f"store {p}: is damaged ({exc}); pass another --store") from None
+        if problems != ["ok"]:
+            db.close()
+            raise StoreError(f"store {p}: is damaged ({problems[0]}); pass another --store")
         return db
 
     @classmethod
     def read(cls, path: str | os.PathLike[str]) -> Store:
-        """Open an existing store for reading (export, inspection)."""
+        """Open an existing store for reading (export, inspection); it may be read-only."""
         p = Path(path)
         if not p.exists():
-            raise TetherswarmError(f"store {p} does not exist")
-        return cls(p, cls._connect_existing(p))
+            raise StoreError(f"store {p} does not exist")
+        if not p.is_file():
+            raise StoreError(f"store {p}: is not a regular file")
+        return cls(p, cls._connect_existing(p, read_only=True))
 
     def close(self) -> None:
-        """Close the database (checkpointing the WAL)."""
+        """Close the database (checkpointing the WAL) and release the writer's lock."""
         self._db.close()
+        if self._lock is not None:
+            os.close(self._lock)
+            self._lock = None
 
     def __enter__(self) -> Store:
         return self
