@@ -134,11 +134,11 @@ def test_failed_trial_is_named_with_its_replay_and_finished_trials_are_kept(tmp_
         with pytest.raises(TrialFailed) as err:
             run_study("test-boom", StudyOptions(runs=4), store=store, jobs=1, progress=False)
         assert str(err.value).startswith(
-            "trial 2 (spawn key [2]) of test-boom failed: RuntimeError: no luck; the 2 finished"
+            "trial 2 (spawn key [2]) of test-boom failed: RuntimeError: no luck; the 3 finished"
         )
         assert "`tetherswarm experiment test-boom --replay 2`" in str(err.value)
-        with Store.read(store) as db:
-            assert db.finished() == {0, 1}
+        with Store.read(store) as db:  # trial 3 finished beside the failing one: kept too
+            assert db.finished() == {0, 1, 3}
     finally:
         del STUDIES["test-boom"]
 

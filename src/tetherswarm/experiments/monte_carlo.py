@@ -6,7 +6,9 @@ key ``(i,)`` is stored with its result, so any trial can be replayed alone
 (:func:`replay_trial`). A trial is the picklable top-level function :func:`run_trial`
 ``(study name, trial index, spawn key, settings) -> rows``, executed on any
 :class:`concurrent.futures.Executor`: in-process (``jobs=1``), a local process pool, or a Dask
-distributed cluster (``client.get_executor()``). The parent process is the only writer of the
+distributed cluster (``client.get_executor()``). Local workers ignore Ctrl-C, are stopped by
+the parent when it is interrupted, and exit by themselves when the parent dies, however it
+dies (they watch its process). The parent process is the only writer of the
 store and commits each trial as it finishes; the summary is computed from the store ordered by
 trial index, so it does not depend on the executor, the number of workers or the order in
 which trials complete, nor on whether the study was interrupted and resumed.
@@ -19,6 +21,9 @@ import importlib.util
 import json
 import math
 import os
+import select
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -35,6 +40,10 @@ from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
 
 #: Confidence level of every interval the studies report (the paper's 99 %).
 CONFIDENCE = 0.99
+
+#: Pending trials up to which a study runs in-process when ``--jobs`` is not given: starting
+#: workers (each importing numpy, scipy and the package) costs more than it saves.
+SMALL_STUDY = 4
 
 #: Signature of a study's trial body: ``(trial index, its SeedSequence, settings) -> rows``.
 TrialFunction = Callable[[int, np.random.SeedSequence, Mapping[str, Any]], list[Row]]
@@ -233,17 +242,71 @@ class ExecutorInfo:
     description: str
 
 
+def _watch_parent(pid: int) -> None:
+    """Exit this worker as soon as process ``pid`` (the study's parent) has ended."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3: poll
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])
+        os._exit(1)
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:  # pragma: no cover - pid reused by another user's process
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a local worker: Ctrl-C is the parent's to handle; die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def local_workers(jobs: int | None, trials: int | None = None) -> int:
+    """Local worker processes for ``trials`` pending trials: ``min(jobs, cores, trials)``.
+
+    Without ``jobs``, ``min(cores, trials)``, and 1 (in-process) for small studies of at most
+    :data:`SMALL_STUDY` trials.
+    """
+    cores = os.cpu_count() or 1
+    limit = cores if trials is None else max(1, min(cores, trials))
+    if jobs is None:
+        return 1 if trials is not None and trials <= SMALL_STUDY else limit
+    if jobs < 1:
+        raise TetherswarmError(f"--jobs: must be >= 1, got {jobs}")
+    return min(int(jobs), limit)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's workers now (their trials are abandoned, never half-stored)."""
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        if process.is_alive():
+            process.terminate()
+
+
 @contextmanager
-def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterator[ExecutorInfo]:
+def open_executor(
+    jobs: int | None = None, cluster: str | None = None, *, trials: int | None = None
+) -> Iterator[ExecutorInfo]:
     """Open the executor that trials run on.
 
     Parameters
     ----------
     jobs : int or None
-        Local worker processes; None: ``os.cpu_count()``; 1: in this process.
+        Local worker processes; None: :func:`local_workers`; 1: in this process. Never
+        more than the cores or the trials.
     cluster : str or None
         Address of a Dask distributed scheduler (``tcp://host:8786``); overrides ``jobs``.
         Needs the ``cluster`` extra.
+    trials : int or None
+        Trials to run (caps the workers).
     """
     if cluster:
         try:
@@ -264,9 +327,7 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
         finally:
             client.close()
         return
-    n = (os.cpu_count() or 1) if jobs is None else int(jobs)
-    if n < 1:
-        raise TetherswarmError(f"--jobs: must be >= 1, got {n}")
+    n = local_workers(jobs, trials)
     if n == 1:
         yield ExecutorInfo(SerialExecutor(), 1, "1 process (serial)")
         return
@@ -274,8 +335,16 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
 
     # forkserver: workers never inherit the progress bar's thread (fork with threads can hang).
     ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
+    try:
         yield ExecutorInfo(pool, n, f"{n} local processes")
+    except BaseException:  # interrupted or a trial failed: do not wait for running trials
+        _stop_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # --- trials ----------------------------------------------------------------------------------
@@ -472,7 +541,7 @@ def run_study(
         skipped = sum(1 for i in range(prepared.runs) if i in done)
         description = "nothing to do"
         if pending:
-            with open_executor(jobs, cluster) as info:
+            with open_executor(jobs, cluster, trials=len(pending)) as info:
                 description = info.description
                 window = max(2, 2 * info.workers)
                 todo = iter(pending)
@@ -492,22 +561,28 @@ def run_study(
                     top_up()
                     while in_flight:
                         finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                        failed: tuple[int, BaseException] | None = None
+                        # Every trial that succeeded is stored before a failure is reported.
                         for fut in sorted(finished, key=lambda f: in_flight[f][0]):
                             i, started = in_flight.pop(fut)
                             exc = fut.exception()
                             if exc is not None:
-                                for other in in_flight:
-                                    other.cancel()
-                                raise TrialFailed(
-                                    f"trial {i} (spawn key {list(keys[i])}) of {study.name} "
-                                    f"failed: {type(exc).__name__}: {exc}; the "
-                                    f"{len(db.finished())} finished trials are kept in "
-                                    f"{db.path}; replay it alone with "
-                                    f"`tetherswarm experiment {study.name} --replay {i}`"
-                                ) from exc
+                                failed = failed or (i, exc)
+                                continue
                             db.add_trial(i, keys[i], fut.result(), time.perf_counter() - started)
                             computed += 1
                             bar.advance(task)
+                        if failed is not None:
+                            i, exc = failed
+                            for other in in_flight:
+                                other.cancel()
+                            raise TrialFailed(
+                                f"trial {i} (spawn key {list(keys[i])}) of {study.name} "
+                                f"failed: {type(exc).__name__}: {exc}; the "
+                                f"{len(db.finished())} finished trials are kept in "
+                                f"{db.path}; replay it alone with "
+                                f"`tetherswarm experiment {study.name} --replay {i}`"
+                            ) from exc
                         top_up()
         rows = list(db.rows(prepared.runs))
         summary = build_summary(study, prepared, rows)
