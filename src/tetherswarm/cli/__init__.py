@@ -1,19 +1,29 @@
 """Command-line interface: ``tetherswarm validate | plan | run | demo | experiment | export``.
 
 Each command lives in its own module of this package and registers itself on :data:`app`.
-Errors the user can fix (:class:`~tetherswarm.errors.TetherswarmError`) are printed without a
-traceback and exit with status 2.
+Errors the user can fix (:class:`~tetherswarm.errors.TetherswarmError`, and the operating
+system's refusals such as a full disk) are printed in one line without a traceback and exit
+with status 2; SIGINT and SIGTERM end with a one-line message and status 128 + the signal
+number (:data:`tetherswarm.cli.checks.EXIT_CODES`).
 """
 
 from __future__ import annotations
 
 import importlib
 import importlib.util
+import signal
 import sys
+import threading
+from types import FrameType
+from typing import Any
 
 import typer
 
+from tetherswarm.cli.checks import EXIT_CODES
 from tetherswarm.errors import TetherswarmError
+
+#: The exit statuses, as printed at the end of every ``--help``.
+EXIT_HELP = "Exit status: " + "; ".join(f"{code}: {text}" for code, text in EXIT_CODES) + "."
 
 app = typer.Typer(
     name="tetherswarm",
@@ -21,6 +31,7 @@ app = typer.Typer(
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    epilog=EXIT_HELP,
 )
 
 @app.callback()
@@ -37,6 +48,41 @@ def _register() -> None:
         qualified = f"{__name__}.{name}"
         if importlib.util.find_spec(qualified) is not None:
             importlib.import_module(qualified)
+    for info in app.registered_commands:
+        if info.epilog is None:
+            info.epilog = EXIT_HELP
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (or another terminating signal), delivered like Ctrl-C.
+
+    So every ``finally`` and context manager runs: pools shut down, stores close, nothing
+    half-written stays.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+#: The signal that interrupted the command (typer turns Ctrl-C into a bare status 130).
+_received: list[int] = []
+
+
+def _terminate(signum: int, frame: FrameType | None) -> None:
+    _received.append(signum)
+    raise Terminated(signum)
+
+
+def _interrupted(signum: int) -> int:
+    """Print the one-line message of an interrupt; return its exit status ``128 + n``."""
+    name = signal.Signals(signum).name
+    typer.echo(
+        f"interrupted by {name}: stopped; finished trials and files already written are kept "
+        "(re-run the same command to resume a study)",
+        err=True,
+    )
+    return 128 + int(signum)
 
 
 def fail(message: str) -> typer.Exit:
@@ -47,18 +93,31 @@ def fail(message: str) -> typer.Exit:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tetherswarm`` script."""
-    _register()
+    handled = (signal.SIGINT, signal.SIGTERM)
+    previous: dict[int, Any] = {}
+    if threading.current_thread() is threading.main_thread():
+        previous = {s: signal.signal(s, _terminate) for s in handled}
+    _received.clear()
     try:
+        _register()
         # Without standalone mode click returns (not raises) the code of a ``typer.Exit``.
         result = app(args=argv, standalone_mode=False)
     except TetherswarmError as exc:
+        if _received:  # a store or pool reporting the interrupt in its own words
+            return _interrupted(_received[0])
         typer.echo(f"error: {exc}", err=True)
         return 2
     except typer.Exit as exc:
-        return int(exc.exit_code)
-    except typer.Abort:
-        typer.echo("aborted", err=True)
-        return 130
+        return _interrupted(_received[0]) if _received else int(exc.exit_code)
+    except (typer.Abort, KeyboardInterrupt):  # click turns KeyboardInterrupt into Abort
+        return _interrupted(_received[0] if _received else signal.SIGINT)
+    except OSError as exc:  # the system refused: a full disk, a vanished folder, ...
+        where = f"{exc.filename}: " if exc.filename else ""
+        typer.echo(f"error: {where}{exc.strerror or exc}", err=True)
+        return 2
+    except MemoryError:
+        typer.echo("error: out of memory; the scenario is too large for this machine", err=True)
+        return 2
     except Exception as exc:  # click usage errors carry their own exit code
         # Recent typer vendors click (typer._click): its ClickException is not click's.
         show = getattr(exc, "show", None)
@@ -66,6 +125,11 @@ def main(argv: list[str] | None = None) -> int:
             show()
             return 2
         raise
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+    if _received:
+        return _interrupted(_received[0])
     return result if isinstance(result, int) and not isinstance(result, bool) else 0
 
 

@@ -19,6 +19,7 @@ from rich.progress import Progress
 from rich.table import Table
 
 from tetherswarm.cli import app
+from tetherswarm.cli.checks import MAX_SEED, check_output_dir
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
 from tetherswarm.experiments.single_run import STRATEGIES, RunResult, run_scenario
 from tetherswarm.planning.tether_plan import plan_tethers
@@ -44,10 +45,12 @@ def demo(
         Path, typer.Option("--out", help="Output directory (created if missing).")
     ] = Path("tetherswarm-demo"),
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
+        int | None,
+        typer.Option("--seed", min=0, max=MAX_SEED, help="Noise seed (default: the scenario's)."),
     ] = None,
 ) -> None:
     """Plan and run the default scenario with all three strategies; write pictures."""
+    check_output_dir(out)
     from tetherswarm.plotting.plan import save_plan_figure
     from tetherswarm.plotting.run import animate_run, plot_errors, plot_final, save_figure
 

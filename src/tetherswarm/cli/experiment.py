@@ -8,7 +8,14 @@ from typing import Annotated, Any
 
 import typer
 
-from tetherswarm.cli import app, fail
+from tetherswarm.cli import app
+from tetherswarm.cli.checks import (
+    MAX_RUNS,
+    MAX_SEED,
+    check_cluster_address,
+    check_extra,
+    check_output_dir,
+)
 
 
 def _print_table(summary: dict[str, Any]) -> None:
@@ -80,11 +87,19 @@ def experiment(
             "or a study another module registered."
         ),
     ],
-    runs: Annotated[int | None, typer.Option(help="Trials (default: the paper's).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of the trial streams.")] = None,
+    runs: Annotated[
+        int | None, typer.Option(min=1, max=MAX_RUNS, help="Trials (default: the paper's).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, max=MAX_SEED, help="Seed of the trial streams.")
+    ] = None,
     jobs: Annotated[
         int | None,
-        typer.Option(help="Local worker processes (default: all cores; 1: in-process)."),
+        typer.Option(
+            min=1,
+            help="Local worker processes (default and at most: min(cores, trials); "
+            "1: in-process).",
+        ),
     ] = None,
     cluster: Annotated[
         str | None,
@@ -111,10 +126,21 @@ def experiment(
     ] = None,
     replay: Annotated[
         int | None,
-        typer.Option(help="Re-run trial K alone (no store written) and print its rows."),
+        typer.Option(
+            min=0,
+            max=MAX_RUNS - 1,
+            help="Re-run trial K alone (no store written) and print its rows.",
+        ),
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            "--dry-run",
+            help="Check the study, its scenario, the store and every option, then stop.",
+        ),
+    ] = False,
 ) -> None:
     """Run or resume a study; print its table, write OUT/summary.json and OUT/NAME.png."""
     from tetherswarm.experiments.monte_carlo import (
@@ -135,13 +161,32 @@ def experiment(
         overrides=tuple(overrides or ()),
     )
     out_dir = Path("results") / name if out is None else out
+    if cluster is not None:
+        check_cluster_address(cluster)
+        check_extra("dask.distributed")
+    if replay is None:
+        check_output_dir(out_dir, "--out")
     if name == "calibrate":
         from tetherswarm.experiments.calibration import run_calibration
 
+        if dry_run:
+            typer.echo("dry run: calibrate: every option checked; nothing computed")
+            return
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
     study = get_study(name)
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
+    prepared = study.prepare(options)  # the scenario is checked before anything is opened
+    finished = Store.check(store_path, write=replay is None)
+    if dry_run:
+        typer.echo(
+            f"dry run: {study.name}, {prepared.runs} trials (seed {prepared.seed}); store "
+            f"{store_path}: "
+            + ("new" if finished is None else f"{len(finished & set(range(prepared.runs)))} "
+               "of them stored")
+            + "; every option checked; nothing computed"
+        )  # fmt: skip
+        return
     if replay is not None:
         key = None
         stored_rows = None
@@ -162,8 +207,6 @@ def experiment(
             if not same:
                 raise typer.Exit(code=1)
         return
-    if runs is not None and runs < 1:
-        raise fail(f"--runs: must be >= 1, got {runs}")
     result = run_study(
         study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
     )

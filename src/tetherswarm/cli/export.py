@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from tetherswarm.cli import app, fail
+from tetherswarm.cli.checks import check_output_file
 
 
 @app.command()
@@ -26,6 +27,7 @@ def export(
 
     if not store.exists():
         raise fail(f"store {store} does not exist")
+    check_output_file(csv, "--csv")
     with Store.read(store) as db:
         meta = db.meta
         n = db.export_csv(csv)

@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tetherswarm.cli import app
+from tetherswarm.cli.checks import FIGURE_FORMATS, check_output_file
 from tetherswarm.experiments.scenario import (
     load_scenario,
     resolve_scenario_path,
@@ -57,10 +58,21 @@ def plan(
         list[str] | None,
         typer.Option("--set", help="Override a scenario field, e.g. sensors.n_sensors=6."),
     ] = None,
+    dry_run: Annotated[
+        bool,
+        typer.Option("--dry-run", help="Check the scenario and every option, then stop."),
+    ] = False,
 ) -> None:
     """Plan the tethers, sensor allocation and sensor paths of a scenario (offline stage)."""
+    if out is not None:
+        check_output_file(out, "--out")
+    if plot is not None:
+        check_output_file(plot, "--plot", formats=FIGURE_FORMATS)
     sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
     setup = sc.setup()
+    if dry_run:
+        typer.echo(f"dry run: {sc.source} is valid and every option checked; nothing planned")
+        return
     result = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
     console = Console()
     console.print(plan_table(result))

@@ -17,6 +17,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tetherswarm.cli import app
+from tetherswarm.cli.checks import MAX_SEED, check_output_dir
 from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
     load_scenario,
@@ -105,7 +106,8 @@ def run(
         typer.Option("--estimator", help="Localization method (default: the scenario's)."),
     ] = None,
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
+        int | None,
+        typer.Option("--seed", min=0, max=MAX_SEED, help="Noise seed (default: the scenario's)."),
     ] = None,
     out: Annotated[
         Path, typer.Option("--out", help="Output directory (created if missing).")
@@ -125,13 +127,25 @@ def run(
             help="Re-plan online on obstacles, lost sensors and failed switches (IV.C).",
         ),
     ] = True,
+    dry_run: Annotated[
+        bool,
+        typer.Option("--dry-run", help="Check the scenario and every option, then stop."),
+    ] = False,
 ) -> None:
     """Run one strategy on a scenario and score it against the simulator's truth.
 
     A run that cannot continue writes everything done up to then, then exits with status 2.
     """
+    check_output_dir(out)
     sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
+    if backend is Backend.irsim:
+        from tetherswarm.adapters.irsim import import_irsim
+
+        import_irsim()  # a missing extra is reported before the run, not after planning
     setup = sc.setup()
+    if dry_run:
+        typer.echo(f"dry run: {sc.source} is valid and every option checked; nothing run")
+        return
     stopped: RunAborted | None = None
     try:
         result = run_scenario(
