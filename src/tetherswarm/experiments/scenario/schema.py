@@ -23,7 +23,6 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario.build import (
@@ -33,6 +32,7 @@ from tetherswarm.experiments.scenario.build import (
     draw_configurations,
 )
 from tetherswarm.experiments.scenario.messages import _num, _pt, _show
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.planning.types import PlannerParams
