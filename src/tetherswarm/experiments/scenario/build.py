@@ -11,10 +11,10 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.experiments.scenario.messages import ScenarioFileError
 from tetherswarm.geometry.se2 import transform_points
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration, random_ptp_path, random_topology
