@@ -227,7 +227,7 @@ class SimulatedSwarm:
         """Move a member's true position by ``delta (2,)`` [mm] without it knowing.
 
         Fault injection for the experiment layer (a wheel slip, a push: see
-        :class:`tetherswarm.experiments.faults.SwitchFailure`); its odometry reports nothing.
+        :class:`tetherswarm.experiments.injectors.SwitchFailure`); its odometry reports nothing.
 
         Raises
         ------

@@ -27,7 +27,7 @@ from tetherswarm.control.replanning import (
 from tetherswarm.control.stages import tether_chain
 from tetherswarm.errors import InfeasibleError
 from tetherswarm.estimation.metrics import motion_error
-from tetherswarm.experiments.faults import SwitchFailure
+from tetherswarm.experiments.injectors import SwitchFailure
 from tetherswarm.experiments.scenario import Setup
 from tetherswarm.geometry.regions import Region
 from tetherswarm.interface.swarm_io import Executed, Roster

@@ -2,8 +2,8 @@
 
 The estimator consumes only what :class:`~tetherswarm.interface.swarm_io.SwarmIO` provides
 (the readings of :meth:`sense`) and the team's own belief (dead-reckoned from the executed
-commands, or the previous estimate): never the simulator's truth (the information barrier
-of DESIGN.md).
+commands, or the previous estimate): never the simulator's truth (the information barrier of
+docs/ARCHITECTURE.md).
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from tetherswarm import registry
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.interface.swarm_io import Measurements
@@ -70,12 +71,8 @@ def localize(
         from tetherswarm.estimation.dac import localize_dac
 
         return localize_dac(measurements, prior, world, sensing, params, members)
-    if params.method == "joint":
-        from tetherswarm.estimation.joint import localize_joint
-
-        return localize_joint(measurements, prior, world, sensing, params, members)
-    if params.method == "paper":
-        from tetherswarm.estimation.paper import localize_paper
-
-        return localize_paper(measurements, prior, world, sensing, params, members)
-    raise ValueError(f"LocalizerParams.method: must be 'paper' or 'joint', got {params.method!r}")
+    if params.method not in registry.names("estimator"):
+        raise ValueError(registry.must_be("estimator", "LocalizerParams.method", params.method))
+    estimator = registry.make("estimator", params.method)
+    est: Estimate = estimator(measurements, prior, world, sensing, params, members)
+    return est

@@ -8,6 +8,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from tetherswarm import registry
+
 FloatArray = NDArray[np.float64]
 
 
@@ -17,9 +19,10 @@ class LocalizerParams:
 
     Parameters
     ----------
-    method : {"paper", "joint"}
+    method : str
+        A registered estimator (:mod:`tetherswarm.registry`, kind ``"estimator"``): ``"paper"``,
         Appendix B's estimator (preliminary estimate, topology, superimposition, weighted
-        average) or one joint sparse MAP problem over all member poses.
+        average), or ``"joint"``, one joint sparse MAP problem over all member poses.
     robust : bool
         Use a robust (Huber) loss on measurement residuals (outlier faults).
     huber_threshold : float
@@ -50,7 +53,7 @@ class LocalizerParams:
         the whole team is one problem.
     """
 
-    method: Literal["paper", "joint"] = "paper"
+    method: str = "paper"
     robust: bool = False
     huber_threshold: float = 3.0
     prior_floor: float = 0.5
@@ -61,9 +64,9 @@ class LocalizerParams:
     fix_prior: bool = True
 
     def __post_init__(self) -> None:
-        if self.method not in ("paper", "joint"):
+        if self.method not in registry.names("estimator"):
             raise ValueError(
-                f"LocalizerParams.method: must be 'paper' or 'joint', got {self.method!r}"
+                registry.must_be("estimator", "LocalizerParams.method", self.method)
             )
         if self.motion_prior not in ("exact", "gaussian"):
             raise ValueError(

@@ -144,7 +144,7 @@ def straight_tether_trial(
     }
     localized: dict[str, NDArray[np.bool_]] = {}
     for name in estimators:
-        est = localize(readings, prior, world, sensing, LocalizerParams(method=name))  # type: ignore[arg-type]
+        est = localize(readings, prior, world, sensing, LocalizerParams(method=name))
         errors[name] = np.hypot(*(X_true[sensors, :2] - est.X_GM[sensors, :2]).T)
         localized[name] = np.asarray(est.localized, dtype=bool)[sensors]
     P = crlb(X_true, readings, prior.cov, world, sensing, prior=prior)

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from tetherswarm import registry
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.estimation.metrics import mean_ci
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
@@ -302,8 +303,7 @@ def get_study(name: str, module: str | None = None) -> Study:
     ``tetherswarm.experiments.<name>`` (dashes as underscores), which registers it on import:
     a study added in its own module needs no other edit to be runnable by name.
     """
-    registry = importlib.import_module("tetherswarm.experiments.studies").STUDIES
-    if name not in registry:
+    if name not in registry.names("study"):
         candidate = module or f"tetherswarm.experiments.{name.replace('-', '_')}"
         try:
             found = importlib.util.find_spec(candidate) is not None
@@ -312,10 +312,11 @@ def get_study(name: str, module: str | None = None) -> Study:
         if found:
             importlib.import_module(candidate)
     try:
-        return registry[name]
+        study: Study = registry.make("study", name)
     except KeyError:
-        known = ", ".join(sorted(registry))
+        known = ", ".join(registry.names("study"))
         raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
+    return study
 
 
 def run_trial(

@@ -14,11 +14,12 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from tetherswarm import registry
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
 from tetherswarm.control.log import Checkpoint, Event, RunLog
@@ -30,10 +31,12 @@ from tetherswarm.estimation.metrics import (
     motion_error,
     motion_performance,
 )
+from tetherswarm.experiments.injectors import SwitchFailure
+from tetherswarm.interface.ground_truth import Backend
 from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
-from tetherswarm.simulation import ConnectivitySample, SimulatedSwarm
+from tetherswarm.simulation import ConnectivitySample
 from tetherswarm.world import World
 
 if TYPE_CHECKING:
@@ -42,7 +45,6 @@ if TYPE_CHECKING:
 FloatArray = NDArray[np.float64]
 
 STRATEGIES = ("tether", "open-loop", "static")
-BACKENDS = ("sim", "irsim")
 
 
 @dataclass(frozen=True, eq=False)
@@ -243,7 +245,7 @@ class _FaultInjector:
 
     def __init__(
         self,
-        sim: SimulatedSwarm,
+        sim: Backend,
         scheduled: Mapping[int, list[int]],
         rate: float,
         rng: np.random.Generator,
@@ -320,14 +322,16 @@ def run_scenario(
     ----------
     setup : Setup
     strategy : {"tether", "open-loop", "static"}
-    estimator : {"paper", "joint"}, optional
-        Overrides the set-up's localization method.
+    estimator : str, optional
+        A registered estimator (:mod:`tetherswarm.registry`): overrides the set-up's
+        localization method.
     seed : int, optional
         Seed of the simulator's noise when ``rng`` is not given (default: the scenario seed).
     rng : numpy.random.Generator, optional
         The trial's stream (Monte Carlo runners pass spawned children).
-    backend : {"sim", "irsim"}
-        Our simulator or IR-SIM (``tetherswarm.adapters.irsim``, imported lazily).
+    backend : str
+        A registered backend: ``"sim"`` (ours) or ``"irsim"`` (``tetherswarm.adapters.irsim``,
+        imported lazily by the registry).
     record_frames : bool
         Keep the true poses at every motion sample (animations).
     plan : Plan, optional
@@ -340,7 +344,7 @@ def run_scenario(
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
     random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
-    ``switch_failure`` through :class:`~tetherswarm.experiments.faults.SwitchFailure`.
+    ``switch_failure`` through :class:`~tetherswarm.experiments.injectors.SwitchFailure`.
 
     Raises
     ------
@@ -354,15 +358,14 @@ def run_scenario(
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy: must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if estimator is not None and estimator not in ("paper", "joint"):
-        raise ValueError(f"estimator: must be 'paper' or 'joint', got {estimator!r}")
+    if backend not in registry.names("backend"):
+        raise ValueError(registry.must_be("backend", "backend", backend))
+    if estimator is not None and estimator not in registry.names("estimator"):
+        raise ValueError(registry.must_be("estimator", "estimator", estimator))
     t_start = time.perf_counter()
     controller = setup.controller
     if estimator is not None:
-        method: Literal["paper", "joint"] = "joint" if estimator == "joint" else "paper"
-        controller = replace(controller, localizer=replace(controller.localizer, method=method))
+        controller = replace(controller, localizer=replace(controller.localizer, method=estimator))
     if rng is None:
         seed = setup.seed if seed is None else seed
         rng = np.random.default_rng(seed)
@@ -379,15 +382,10 @@ def run_scenario(
         n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
         roster = Roster(setup.roster.n_robots, n_drops)
     X0 = initial_poses(configurations[0], roster)
-    sim: Any
-    if backend == "irsim":
-        from tetherswarm.adapters.irsim import IrSimSwarm
-
-        sim = IrSimSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
-                         rng=sim_rng, record_frames=record_frames)  # fmt: skip
-    else:
-        sim = SimulatedSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
-                             rng=sim_rng, record_frames=record_frames)  # fmt: skip
+    swarm_class = registry.make("backend", backend)  # adapters are imported only here, lazily
+    sim: Backend = swarm_class(setup.world, roster, X0, motion=setup.motion,
+                               sensing=setup.sensing, rng=sim_rng,
+                               record_frames=record_frames)  # fmt: skip
     io: SwarmIO = sim
     injector: _FaultInjector | None = None
     scheduled: dict[int, list[int]] = {}
@@ -400,8 +398,6 @@ def run_scenario(
         io = injector
     slips: list[Any] = []
     if strategy == "tether" and plan is not None:
-        from tetherswarm.experiments.faults import SwitchFailure
-
         for ev in setup.events:
             k = int(ev.member[1:]) - 1
             if ev.kind == "switch_failure" and 0 <= k < roster.n_sensors:

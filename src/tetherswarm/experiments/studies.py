@@ -1,9 +1,9 @@
 """The paper's studies as registered Monte Carlo studies (``tetherswarm experiment NAME``).
 
-:data:`STUDIES` maps a study name to its :class:`~tetherswarm.experiments.monte_carlo.Study`.
-Another module adds a study by importing this one and assigning
-``STUDIES[name] = Study(..., module=__name__)``; workers import ``module`` before running its
-trials, so added studies run on every executor.
+:data:`STUDIES` is the study registry (:mod:`tetherswarm.registry`, kind ``"study"``): name ->
+:class:`~tetherswarm.experiments.monte_carlo.Study`. Another module adds a study with
+:func:`register` (``Study(..., module=__name__)``); workers import ``module`` before running
+its trials, so added studies run on every executor.
 
 Studies (paper section, figure):
 
@@ -28,32 +28,31 @@ from typing import Any
 
 import numpy as np
 
+from tetherswarm import registry
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments import appendix_a
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow, canonical_json
 from tetherswarm.models.motion import MotionNoise
 
-#: Registered studies, name -> study. Other modules may add to it (see the module docstring).
-STUDIES: dict[str, Study] = {}
+#: Registered studies, name -> study: a view of the registry (see the module docstring).
+STUDIES = registry.Entries("study")
 
 ESTIMATORS = ("paper", "joint")
 
 
 def register(study: Study) -> Study:
-    """Add ``study`` to :data:`STUDIES` (refusing a second study of the same name)."""
-    if study.name in STUDIES and STUDIES[study.name] is not study:
-        raise ValueError(f"a study named {study.name!r} is already registered")
-    STUDIES[study.name] = study
+    """Add ``study`` to the registry (refusing a second study of the same name)."""
+    registry.register("study", study.name, study)
     return study
 
 
 def _estimators(options: StudyOptions, default: Sequence[str] = ESTIMATORS) -> list[str]:
     if options.estimator is None:
         return list(default)
-    if options.estimator not in ESTIMATORS:
+    if options.estimator not in registry.names("estimator"):
         raise TetherswarmError(
-            f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {options.estimator!r}"
+            registry.must_be("estimator", "--estimator", options.estimator)
         )
     return [options.estimator]
 
@@ -292,7 +291,7 @@ def _extras_per_configuration(
     return {"connected_fraction": connected} if connected else {}
 
 
-register(
+FIG8 = register(
     Study(
         name="fig8",
         title="Fig. 8: motion error versus corrective step at one configuration",
@@ -301,7 +300,7 @@ register(
         extras=_extras_per_configuration,
     )
 )
-register(
+FIG11 = register(
     Study(
         name="fig11",
         title="Fig. 11: motion error along the PTP path (open loop, initial, corrected)",
@@ -310,7 +309,7 @@ register(
         extras=_extras_per_configuration,
     )
 )
-register(
+FIG16 = register(
     Study(
         name="fig16",
         title="Fig. 16: motion error along the PTP path, static versus mobile sensors",
@@ -319,7 +318,7 @@ register(
         extras=_extras_per_configuration,
     )
 )
-register(
+TABLE1 = register(
     Study(
         name="table1",
         title="Table I: swarm-motion performance p_m, closed loop vs open loop",
@@ -457,7 +456,7 @@ def _extras_a1_nodes(
     return {"rms": rms, "tip_error_slope_per_node": slopes}
 
 
-register(
+A1_LENGTH = register(
     Study(
         name="a1-length",
         title="Fig. A1(a): localization error along a 500 mm, 5-node tether to the home base",
@@ -466,7 +465,7 @@ register(
         extras=_extras_a1_length,
     )
 )
-register(
+A1_LANDMARK = register(
     Study(
         name="a1-landmark",
         title="Fig. A1(b): tether to the home base vs landmarks of variance 1x, 2x, 3x",
@@ -475,7 +474,7 @@ register(
         extras=_extras_a1_landmark,
     )
 )
-register(
+A1_NODES = register(
     Study(
         name="a1-nodes",
         title="Fig. A1(c): tip-sensor error of a 500 mm tether vs number of nodes",

@@ -266,7 +266,7 @@ class ControllerSpec(_Spec):
 
     max_error: Annotated[Finite, Field(ge=0.0)] = _CONTROLLER.max_error
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _CONTROLLER.max_corrections
-    estimator: Literal["paper", "joint"] = _LOCALIZER.method
+    estimator: Literal["paper", "joint"] = _LOCALIZER.method  # type: ignore[assignment]
     robust: Bool = _LOCALIZER.robust
     sensor_feedback: Bool = _CONTROLLER.sensor_feedback
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
