@@ -478,7 +478,7 @@ def test_motion_noise_does_not_depend_on_how_often_the_team_senses() -> None:
 
 
 def test_noiseless_readings_satisfy_the_heading_identity() -> None:
-    # DESIGN "Belief of a member": phi_j = phi_i + b_ij - b_ji + pi.
+    # docs/ARCHITECTURE.md, "Belief of a member": phi_j = phi_i + b_ij - b_ji + pi.
     exact = SensingModel(sensing_range=R, var_distance=0.0, var_bearing_deg2=0.0)
     rng = np.random.default_rng(4)
     robots = np.column_stack([rng.uniform(-60, 60, (6, 2)), rng.uniform(-np.pi, np.pi, 6)])

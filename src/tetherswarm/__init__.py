@@ -2,7 +2,7 @@
 
 Implements Eshaghi, Rogers, Nejat, Benhabib, "Closed-Loop Motion Control of Robotic
 Swarms - A Tether-Based Strategy", IEEE T-RO 38(6), 2022. Units are millimetres and
-radians throughout; see ``DESIGN.md`` in the repository for the conventions.
+radians throughout; docs/ARCHITECTURE.md describes the conventions and the layers.
 """
 
 import os as _os

@@ -232,7 +232,7 @@ def test_stages_move_the_right_members_with_the_active_tether_tags(fig11) -> Non
 
 
 def test_sensor_feedback_keeps_tethers_connected_open_loop_placement_does_not(fig11) -> None:
-    # DESIGN "Sensor placement keeps the chain", on the calibrated noise of fig11.
+    # docs/ARCHITECTURE.md, "Sensor placement keeps the chain", on the calibrated noise of fig11.
     from tetherswarm.experiments.single_run import run_scenario
 
     setup, plan = fig11

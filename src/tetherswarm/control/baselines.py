@@ -1,11 +1,11 @@
 """The two strategies the tether strategy is compared with (paper VI), on the same machinery.
 
-- :func:`run_open_loop`: dead reckoning only; no tether, no localization (DESIGN "Open-loop
-  baseline"). The sensors stay at the origin.
+- :func:`run_open_loop`: dead reckoning only; no tether, no localization (docs/ARCHITECTURE.md,
+  "Open-loop baseline"). The sensors stay at the origin.
 - :func:`run_static`: sensors ride with the swarm and are dropped every ``z_max / sf`` along
   the path its centroid travels from L0, and never move again; the tether is the chain of
-  dropped sensors back to L0; Algorithm 1 as in the tether strategy (paper VI.A, DESIGN
-  "Static-sensor baseline").
+  dropped sensors back to L0; Algorithm 1 as in the tether strategy (paper VI.A;
+  docs/ARCHITECTURE.md, "Static-sensor baseline").
 """
 
 from __future__ import annotations

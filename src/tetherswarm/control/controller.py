@@ -59,7 +59,7 @@ class Replanner(Protocol):
 
 
 def initial_poses(configuration: SwarmConfiguration, roster: Roster) -> FloatArray:
-    """Poses at ``t = 0`` (DESIGN "Initial state"): robots at ``C_0``, all sensors at L0.
+    """Poses at ``t = 0``: robots at ``C_0``, all sensors at L0 (docs/ARCHITECTURE.md).
 
     Robots stand at their desired positions of ``C_0`` with the configuration's heading; the
     home-base sensor and every mobile sensor at the origin with heading 0. The experiment

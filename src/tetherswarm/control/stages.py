@@ -246,11 +246,12 @@ def move_round(
 
     Each command goes from the member's belief to its goal, shortened to ``max_step`` [mm].
     Members listed in ``predecessor`` (member -> its chain predecessor) whose move takes them
-    farther from the predecessor by more than :data:`EXTEND_MARGIN` are guarded (DESIGN
-    "Sensor placement keeps the chain"): they stop where the *measured* distance to the
-    predecessor reaches the planned one (from their goal to where the predecessor will be),
-    or the node ``spacing`` if that is larger, capped at ``GUARD_CAP_FRACTION z_max``. No
-    guard against a predecessor the member does not read now (the guard would fire at once).
+    farther from the predecessor by more than :data:`EXTEND_MARGIN` are guarded
+    (docs/ARCHITECTURE.md, "Sensor placement keeps the chain"): they stop where the
+    *measured* distance to the predecessor reaches the planned one (from their goal to where
+    the predecessor will be), or the node ``spacing`` if that is larger, capped at
+    ``GUARD_CAP_FRACTION z_max``. No guard against a predecessor the member does not read
+    now (the guard would fire at once).
     """
     if not goals:
         return None

@@ -1,6 +1,6 @@
 """The team's belief: dead-reckoned poses with covariances, updated from its own reports.
 
-A belief is what the members think of themselves (paper DESIGN: "Belief of a member"):
+A belief is what the members think of themselves (docs/ARCHITECTURE.md, "Belief of a member"):
 open loop, each member believes it executed its command exactly; after a localization its
 belief is the estimate. The covariance grows with every executed command, exactly (second
 moments of the motion noise, :func:`propagate`), and is the prior the estimators weigh. It

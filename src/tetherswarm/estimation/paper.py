@@ -1,4 +1,4 @@
-"""The paper's swarm localization (Appendix B), with DESIGN.md's resolutions.
+"""The paper's swarm localization (Appendix B), with our resolutions of what it leaves open.
 
 1. **Preliminary estimate** ``Ĉ_u`` (B.A.1): the dead-reckoned prior, i.e. the commanded
    poses, with uncertainty ``λ_u`` growing with the commands (the prior covariance from

@@ -1,9 +1,9 @@
 """Motion-noise calibration, the one choice fitted to the paper (``experiment calibrate``).
 
-The paper gives no motion-noise values. DESIGN.md fixes their form (turn error
-``k_turn |turn| + sigma_turn0``, distance error ``k_dist d``, heading drift ``k_drift d``) and
-says the defaults are chosen so that the *open-loop* baseline of the Table I study matches the
-paper's open-loop swarm-motion performance (``p_m`` = 0.659, 99 % CI 0.608-0.709); every
+The paper gives no motion-noise values. We fix their form (docs/ARCHITECTURE.md, "Noise
+values": turn error ``k_turn |turn| + sigma_turn0``, distance error ``k_dist d``, heading drift
+``k_drift d``) and choose the defaults so that the *open-loop* baseline of the Table I study
+matches the paper's open-loop swarm-motion performance (``p_m`` = 0.659, 99 % CI 0.608-0.709); every
 closed-loop figure is then a prediction.
 
 Procedure (reproducible, deterministic):

@@ -35,7 +35,7 @@ _EPS = float(np.finfo(np.float64).eps)
 
 @dataclass(frozen=True)
 class MotionNoise:
-    """Motion-noise parameters of DESIGN.md.
+    """Motion-noise parameters (their form: the module notes; docs/ARCHITECTURE.md, "Noise values").
 
     Defaults were calibrated once so that the open-loop baseline of the Table I study matches
     the paper's open-loop swarm-motion performance (p_m 0.659; ``tetherswarm experiment
@@ -223,7 +223,8 @@ class MotionModel:
         *nominal* end pose (:meth:`nominal`, what a member believes it reached), in the frame
         of the commanded heading: ``(along-track, cross-track, heading)``. The mean square
         is about the nominal pose, not about the true mean: it includes the squared
-        along-track bias, since beliefs stay at the nominal pose (DESIGN "Belief of a member").
+        along-track bias, since beliefs stay at the nominal pose (docs/ARCHITECTURE.md,
+        "Belief of a member").
 
         The straight leg is an arc, so the displacement is ``s W`` with
         ``W = ∫_0^1 exp(i (ε + β u)) du`` (complex plane, commanded heading along the real

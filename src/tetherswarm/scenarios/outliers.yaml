@@ -1,4 +1,4 @@
-# Measurement faults (paper IV.C; DESIGN "Noise values") on the Fig. 11 set-up: 5 % of the
+# Measurement faults (paper IV.C; docs/ARCHITECTURE.md, "Noise values") on the Fig. 11 set-up: 5 % of the
 # readings are outliers (30 times the nominal standard deviation: tens of mm, tens of degrees)
 # and 10 % of the readings that exist are not delivered (dropout). The estimator's robust
 # option (a Huber loss, linear beyond 3 standard deviations) keeps the outliers from
