@@ -50,12 +50,48 @@ def test_joint_on_a_sparse_team_is_consistent():
     assert np.mean(rms) < 15.0 / 3  # far better than the 15 mm prior
 
 
-def test_joint_covariance_is_the_crlb_at_the_estimate():
-    """Identity: the joint marginals are the inverse Fisher information at its optimum."""
-    t = grid_team(60, rng=np.random.default_rng(7))
+def _finite_difference_jacobian(residuals, v0, steps):
+    """Central differences of ``residuals`` at ``v0``, one column per coordinate."""
+    cols = []
+    for j, h in enumerate(steps):
+        e = np.zeros_like(v0)
+        e[j] = h
+        cols.append((residuals(v0 + e) - residuals(v0 - e)) / (2 * h))
+    return np.stack(cols, axis=1)
+
+
+def _block_marginals(H, n_poses):
+    C = np.linalg.inv(H)
+    i = np.arange(3 * n_poses).reshape(-1, 3)
+    return C[i[:, :, None], i[:, None, :]]
+
+
+def test_joint_covariance_is_the_inverse_fisher_information_of_finite_differences():
+    """The joint marginals at its optimum equal the inverse of ``J^T J``, ``J`` the central
+    differences of whitened residuals written here from the model (se2's range and bearing,
+    the Gaussian priors): independent of the estimator's analytic Jacobian."""
+    from tetherswarm.geometry.se2 import relative_range_bearing
+
+    t = grid_team(40, rng=np.random.default_rng(7))
     est = localize(t.measurements, t.prior, t.world, t.sensing, JOINT)
-    bound = crlb(est.X_GM, t.measurements, t.prior.cov, t.world, t.sensing)
-    np.testing.assert_allclose(bound, est.cov, rtol=1e-6, atol=1e-10)
+    m, sd, sb = t.measurements, t.sensing.sigma_distance, t.sensing.sigma_bearing
+    floors = np.array([JOINT.prior_floor, JOINT.prior_floor, JOINT.heading_floor]) ** 2
+    assert np.all(np.diagonal(t.prior.cov[1:], axis1=1, axis2=2) > floors)  # no floor binds
+    W = np.linalg.inv(np.linalg.cholesky(t.prior.cov[1:]))
+    assert len(m.lm_observer) == 0  # the grid world has no landmarks
+
+    def residuals(v):
+        X = np.vstack([np.zeros(3), v.reshape(-1, 3)])
+        d, b = relative_range_bearing(X[m.observer], X[m.target, :2])
+        e = X[1:] - t.prior.X_GM[1:]
+        e[:, 2] = wrap_angle(e[:, 2])
+        return np.concatenate([(d - m.distance) / sd, wrap_angle(b - m.bearing) / sb,
+                               np.einsum("aij,aj->ai", W, e).ravel()])  # fmt: skip
+
+    v = est.X_GM[1:].ravel()
+    J = _finite_difference_jacobian(residuals, v, np.tile([1e-4, 1e-4, 1e-6], len(v) // 3))
+    np.testing.assert_allclose(est.cov[1:], _block_marginals(J.T @ J, len(v) // 3),
+                               rtol=1e-5, atol=1e-10)  # fmt: skip
 
 
 def test_crlb_scales_with_the_noise_and_grows_when_readings_are_lost():
@@ -299,13 +335,33 @@ def test_exact_motion_prior_bound_of_a_lone_member_is_the_linearised_motion():
     assert not np.allclose(gauss, bound, rtol=0.05)
 
 
-def test_exact_motion_prior_covariance_is_the_crlb_at_the_estimate():
-    """Identity, as for the Gaussian prior: the reported marginals are the inverse Fisher
-    information of the same (exact-prior) problem at the optimum."""
-    meas, prior, _, _, world, sensing, _ = _moved_team(12, None)
+def test_exact_motion_prior_covariance_is_the_inverse_of_finite_difference_information():
+    """The reported marginals with exact motion priors equal the inverse of ``J^T J``, ``J``
+    the central differences of the problem's whitened residuals over the end and start poses
+    at the optimum (not the analytic Jacobians of the readings and of ``command_noise``)."""
+    from tetherswarm.estimation.problem import split_priors
+    from tetherswarm.estimation.solver import solve
+
+    meas, prior, _, _, world, sensing, _ = _moved_team(12, (3.0, 0.02))
     est = localize(meas, prior, world, sensing, JOINT)
-    bound = crlb(est.X_GM, meas, prior.cov, world, sensing, prior=prior)
-    np.testing.assert_allclose(bound, est.cov, rtol=1e-6, atol=1e-10)
+    prep = prepare(meas, 5, world, sensing, None)
+    free = np.ones(5, dtype=bool)
+    free[prep.home] = False
+    fidx = np.flatnonzero(free)
+    pri, motion, _, joint = split_priors(prior, prep.part, fidx, None, JOINT, use_fix=True)
+    assert len(motion) == 4 and not motion.known.any() and len(joint) == 0
+    layout = Layout.create(free, np.zeros(0, bool), len(motion), ~motion.known)
+    sol = solve(prior.X_GM.copy(), np.zeros((0, 2)), prep.graph, pri, layout, motion=motion)
+    np.testing.assert_allclose(sol.X, est.X_GM, atol=1e-7)
+
+    def residuals(v):
+        X = np.vstack([np.zeros(3), v[:12].reshape(-1, 3)])
+        S = v[12:].reshape(-1, 3)
+        return linearize(X, np.zeros((0, 2)), prep.graph, pri, layout, motion, S)[0]
+
+    v = np.concatenate([sol.X[1:].ravel(), sol.S.ravel()])
+    J = _finite_difference_jacobian(residuals, v, np.tile([1e-4, 1e-4, 1e-6], 8))
+    np.testing.assert_allclose(est.cov[1:], _block_marginals(J.T @ J, 4), rtol=1e-5, atol=1e-10)
 
 
 def test_gaussian_motion_prior_option_ignores_the_record():
