@@ -263,35 +263,19 @@ def propagate(belief: Belief, executed: Executed, motion: MotionModel) -> Belief
         raise ValueError("propagate: the home base never moves")
     X0 = belief.X_GM[m]
     P0 = belief.cov[m]
-    mu, K, L = belief.trig_moments()[m].T
     X1 = motion.nominal(X0, turn, d)
-    # Moments of the errors before the command: E|z|^2, E z^2, E[z δ], E δ^2.
-    before = ErrorMoments(
-        P0[:, 0, 0] + P0[:, 1, 1],
-        P0[:, 0, 0] - P0[:, 1, 1] + 2j * P0[:, 0, 1],
-        P0[:, 0, 2] + 1j * P0[:, 1, 2],
-        P0[:, 2, 2],
-        mu, K, L,
-    )  # fmt: skip
+    before = ErrorMoments.from_mean_square(P0, belief.trig_moments()[m])
     st2 = motion.turn_sigma(turn) ** 2
     after = carry_error_moments(
         before, X0[:, 2] + turn, d, st2, motion.noise.k_dist, motion.noise.k_drift
     )
-    A1, B1, c1 = after.abs2, after.sq, after.cross
-    mu1, K1, L1 = after.mean, after.rot_plus, after.rot_minus
-    P1 = np.empty_like(P0)
-    P1[:, 0, 0] = 0.5 * (A1 + B1.real)
-    P1[:, 1, 1] = 0.5 * (A1 - B1.real)
-    P1[:, 0, 1] = P1[:, 1, 0] = 0.5 * B1.imag
-    P1[:, 0, 2] = P1[:, 2, 0] = c1.real
-    P1[:, 1, 2] = P1[:, 2, 1] = c1.imag
-    P1[:, 2, 2] = after.var_heading
+    P1 = after.mean_square()
     X = belief.X_GM.copy()
     P = belief.cov.copy()
     moved = belief.moved.copy()
     trig = belief.trig_moments().copy()
     X[m], P[m] = X1, P1
-    trig[m] = np.stack([mu1, K1, L1], axis=1)
+    trig[m] = np.stack([after.mean, after.rot_plus, after.rot_minus], axis=1)
     # A member whose odometer was zero started from a Gaussian belief (exact, or an estimate;
     # a turn on the spot adds Gaussian heading noise only): record this one command.
     last = LastMove.empty(len(X)) if belief.last_move is None else belief.last_move

@@ -15,6 +15,7 @@ guarded move, an obstacle contact) has the errors of the distance it actually dr
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -295,21 +296,17 @@ def command_error_moments(
     """
     st = np.asarray(sigma_turn, dtype=float).reshape(-1)
     d = np.broadcast_to(np.asarray(distance, dtype=float).reshape(-1), st.shape)
-    v = st**2 + np.broadcast_to(np.asarray(heading_var, float), st.shape)
-    a = (np.asarray(k_drift, dtype=float) * d) ** 2
-    k2 = np.asarray(k_dist, dtype=float) ** 2
-    j0_1, j0_2, j1_1, j1_2 = arc_integrals(a)
-    i1, i2 = arc_double_integrals(j0_1, j0_2, j1_1, j1_2)
-    c1 = np.exp(-0.5 * v)
-    c2 = np.exp(-2.0 * v)
-    mean_c = c1 * j0_1
+    # The start pose is exact but for its heading variance; in the commanded frame (h = 0).
+    before = ErrorMoments.from_mean_square(np.zeros((len(st), 3, 3)))
+    before = dataclasses.replace(
+        before, var_heading=np.broadcast_to(np.asarray(heading_var, float), st.shape)
+    )
+    after = carry_error_moments(before, np.zeros(len(st)), d, st**2, k_dist, k_drift)
     mean = np.zeros((len(st), 3))
-    mean[:, 0] = d * (mean_c - 1.0)
-    ms = np.zeros((len(st), 3, 3))
-    ms[:, 0, 0] = np.maximum(d**2 * ((1.0 + k2) * 0.5 * (i1 + c2 * i2) - 2.0 * mean_c + 1.0), 0)
-    ms[:, 1, 1] = np.maximum(d**2 * (1.0 + k2) * 0.5 * (i1 - c2 * i2), 0.0)
-    ms[:, 2, 2] = v + a
-    ms[:, 1, 2] = ms[:, 2, 1] = d * c1 * (v * j0_1 + a * j1_1)
+    mean[:, 0] = after.mean.real
+    ms = after.mean_square()
+    ms[:, 0, 0] = np.maximum(ms[:, 0, 0], 0.0)
+    ms[:, 1, 1] = np.maximum(ms[:, 1, 1], 0.0)
     return mean, ms
 
 
@@ -382,6 +379,37 @@ class ErrorMoments:
     mean: NDArray[np.complex128]
     rot_plus: NDArray[np.complex128]
     rot_minus: NDArray[np.complex128]
+
+    @staticmethod
+    def from_mean_square(
+        mean_square: ArrayLike, trig: ArrayLike | None = None
+    ) -> ErrorMoments:
+        """Build from ``E[e e^T] (n, 3, 3)`` over ``(x, y, theta)`` and the trig moments.
+
+        ``trig (n, 3)`` is ``(E z, E[z e^{iδ}], E[z e^{-iδ}])``, zero if None.
+        """
+        P = np.asarray(mean_square, dtype=float).reshape(-1, 3, 3)
+        T = np.zeros((len(P), 3), complex) if trig is None else np.asarray(trig, complex)
+        mu, K, L = T.reshape(-1, 3).T
+        return ErrorMoments(
+            P[:, 0, 0] + P[:, 1, 1],
+            P[:, 0, 0] - P[:, 1, 1] + 2j * P[:, 0, 1],
+            P[:, 0, 2] + 1j * P[:, 1, 2],
+            P[:, 2, 2],
+            mu, K, L,
+        )  # fmt: skip
+
+    def mean_square(self) -> FloatArray:
+        """``E[e e^T] (n, 3, 3)`` over ``(x, y, theta)``."""
+        A, B, c = self.abs2, self.sq, self.cross
+        P = np.empty((len(A), 3, 3))
+        P[:, 0, 0] = 0.5 * (A + B.real)
+        P[:, 1, 1] = 0.5 * (A - B.real)
+        P[:, 0, 1] = P[:, 1, 0] = 0.5 * B.imag
+        P[:, 0, 2] = P[:, 2, 0] = c.real
+        P[:, 1, 2] = P[:, 2, 1] = c.imag
+        P[:, 2, 2] = self.var_heading
+        return P
 
 
 def carry_error_moments(
