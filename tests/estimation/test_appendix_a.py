@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from tetherswarm.estimation.metrics import mean_ci
+from tetherswarm.experiments.statistics import mean_ci
 
 from .appendix_a import Study, run_study, scaled_motion
 

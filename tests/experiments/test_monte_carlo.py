@@ -16,7 +16,6 @@ from tetherswarm.experiments.monte_carlo import (
     Study,
     StudyOptions,
     TrialFailed,
-    mean_ci,
     replay_trial,
     rows_as_json,
     run_study,
@@ -28,21 +27,6 @@ from tetherswarm.experiments.studies import STUDIES
 
 # a1-length is the cheapest registered study (no planner, no controller): ~0.05 s a trial.
 STUDY = "a1-length"
-
-
-@pytest.mark.parametrize("level", [0.9, 0.95, 0.99])
-@pytest.mark.parametrize("n", [2, 5, 40])
-def test_confidence_interval_matches_scipy(level, n):
-    x = np.random.default_rng(n).gamma(2.0, 3.0, n)
-    mean, std, lo, hi = mean_ci(x, level)
-    ref = stats.t.interval(level, n - 1, loc=x.mean(), scale=stats.sem(x))
-    assert mean == pytest.approx(x.mean(), rel=1e-12)
-    assert std == pytest.approx(np.std(x, ddof=1), rel=1e-12)
-    assert (lo, hi) == pytest.approx(ref, rel=1e-12)
-
-
-def test_confidence_interval_of_one_sample_is_undefined():
-    assert mean_ci([4.0]) == (4.0, None, None, None)
 
 
 def test_summary_groups_by_strategy_configuration_metric_and_skips_undefined():

@@ -1,4 +1,4 @@
-"""Error metrics of the paper: eqs. (6), (17)-(20), and Student-t confidence intervals.
+"""Error metrics of the paper: eqs. (6), (17)-(20).
 
 Every error is a mean Euclidean distance over the swarm robots of one configuration, so
 the functions take ``(n_R, 2)`` position arrays (``(n_R, 3)`` poses are accepted; the
@@ -11,7 +11,6 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import stats
 
 FloatArray = NDArray[np.float64]
 
@@ -106,38 +105,3 @@ def motion_performance(
     if not total > 0.0:
         raise ValueError("mean_travel: the swarm did not travel (sum must be > 0)")
     return float(e.sum() / total)
-
-
-def mean_ci(samples: ArrayLike, level: float = 0.99) -> tuple[float, float, float, float]:
-    """Mean, sample standard deviation and Student-t confidence interval of the mean.
-
-    Parameters
-    ----------
-    samples : (n,) array_like
-        Independent observations; NaNs are an error.
-    level : float
-        Confidence level in (0, 1) (the paper uses 99 %).
-
-    Returns
-    -------
-    mean, std, lo, hi : float
-        ``std`` uses ``ddof=1``; ``[lo, hi] = mean -/+ t_{(1+level)/2, n-1} std / sqrt(n)``.
-        With one sample, ``std`` is NaN and the interval is ``(-inf, inf)``.
-
-    >>> m, s, lo, hi = mean_ci([1.0, 2.0, 3.0], level=0.95)
-    >>> (m, s, round(lo, 4), round(hi, 4))
-    (2.0, 1.0, -0.4841, 4.4841)
-    """
-    x = np.asarray(samples, dtype=float).reshape(-1)
-    if len(x) == 0:
-        raise ValueError("mean_ci: no samples")
-    if np.any(np.isnan(x)):
-        raise ValueError("mean_ci: samples contain NaN")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"mean_ci: level must be in (0, 1), got {level}")
-    mean = float(x.mean())
-    if len(x) == 1:
-        return mean, float("nan"), float("-inf"), float("inf")
-    std = float(x.std(ddof=1))
-    half = float(stats.t.ppf(0.5 * (1.0 + level), len(x) - 1)) * std / np.sqrt(len(x))
-    return mean, std, float(mean - half), float(mean + half)

@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from tetherswarm.experiments.monte_carlo import StudyOptions, mean_ci, open_executor, spawn_keys
+from tetherswarm.experiments.monte_carlo import StudyOptions, open_executor, spawn_keys
+from tetherswarm.experiments.statistics import mean_ci
 from tetherswarm.models.motion import MotionNoise
 
 #: Target: the paper's open-loop p_m (Table I): sample mean, sample std, 99 % CI of the mean.

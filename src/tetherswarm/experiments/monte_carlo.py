@@ -17,7 +17,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import math
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -28,13 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from tetherswarm.errors import TetherswarmError
+from tetherswarm.experiments.statistics import CONFIDENCE, mean_ci
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
-
-#: Confidence level of every interval the studies report (the paper's 99 %).
-CONFIDENCE = 0.99
 
 #: Signature of a study's trial body: ``(trial index, its SeedSequence, settings) -> rows``.
 TrialFunction = Callable[[int, np.random.SeedSequence, Mapping[str, Any]], list[Row]]
@@ -122,42 +118,6 @@ class TrialFailed(TetherswarmError):
 
 
 # --- statistics ------------------------------------------------------------------------------
-def mean_ci(
-    samples: ArrayLike, level: float = CONFIDENCE
-) -> tuple[float, float | None, float | None, float | None]:
-    """Sample mean, sample standard deviation and Student-t interval of the mean.
-
-    Parameters
-    ----------
-    samples : (n,) array_like
-        Finite values.
-    level : float
-        Confidence level of the interval.
-
-    Returns
-    -------
-    mean, std, lo, hi : float
-        ``std`` uses ``ddof=1``; ``[lo, hi] = mean -/+ t_{(1+level)/2, n-1} std / sqrt(n)``.
-        ``std``, ``lo`` and ``hi`` are None when ``n < 2``.
-
-    >>> m, s, lo, hi = mean_ci([1.0, 2.0, 3.0], level=0.95)
-    >>> m, s, round(lo, 4), round(hi, 4)
-    (2.0, 1.0, -0.4841, 4.4841)
-    """
-    from scipy.stats import t as student_t
-
-    x = np.asarray(samples, dtype=float).reshape(-1)
-    n = len(x)
-    if n == 0:
-        raise ValueError("mean_ci: no samples")
-    mean = float(np.mean(x))
-    if n < 2:
-        return mean, None, None, None
-    std = float(np.std(x, ddof=1))
-    half = float(student_t.ppf(0.5 * (1.0 + level), n - 1)) * std / math.sqrt(n)
-    return mean, std, mean - half, mean + half
-
-
 def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict[str, Any]]:
     """Aggregate stored rows over trials: one summary row per strategy, configuration, metric.
 
