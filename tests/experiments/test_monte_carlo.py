@@ -42,8 +42,10 @@ def test_summary_groups_by_strategy_configuration_metric_and_skips_undefined():
         ("b", None, "e", 1),
     ]
     assert out[0]["mean"] == 2.0 and out[0]["std"] == pytest.approx(np.sqrt(2.0))
-    lo, hi = stats.t.interval(0.99, 1, loc=2.0, scale=1.0)
-    assert out[0]["ci99"] == pytest.approx([lo, hi])
+    # A non-negative metric: Student t on the log scale, h = t * std / (mean sqrt(n)).
+    h = stats.t.ppf(0.995, 1) * np.sqrt(2.0) / (2.0 * np.sqrt(2.0))
+    assert out[0]["ci99"] == pytest.approx([2.0 * np.exp(-h), 2.0 * np.exp(h)])
+    assert out[0]["interval"] == "log-t"
     assert out[1]["ci99"] is None and out[2]["std"] is None
 
 

@@ -50,3 +50,70 @@ def test_mean_ci_edge_cases():
         mean_ci([1.0, np.nan])
     with pytest.raises(ValueError, match="level"):
         mean_ci([1.0, 2.0], level=1.0)
+
+
+def test_wilson_interval_at_the_edges_and_its_coverage():
+    from tetherswarm.experiments.statistics import wilson_interval
+
+    z = stats.norm.ppf(0.995)
+    assert wilson_interval(1.0, 20) == pytest.approx((20 / (20 + z * z), 1.0))
+    assert wilson_interval(0.0, 20) == pytest.approx((0.0, z * z / (20 + z * z)))
+    rng = np.random.default_rng(5)
+    n_exp, p = 4000, 0.9
+    hits = 0
+    for k in rng.binomial(30, p, size=n_exp):
+        lo, hi = wilson_interval(k / 30, 30, level=0.9)
+        hits += lo <= p <= hi
+    assert abs(hits / n_exp - 0.9) < 0.03
+
+
+def test_log_t_interval_is_positive_multiplicatively_symmetric_and_covers():
+    from tetherswarm.experiments.statistics import log_t_interval
+
+    lo, hi = log_t_interval(0.02, 0.14, 100)
+    assert 0.0 < lo < 0.02 < hi and lo * hi == pytest.approx(0.02**2)
+    assert log_t_interval(0.0, 0.0, 10) == (0.0, 0.0)
+    # On skewed data (lognormal(0, 1), n = 50) every mean interval under-covers a little; the
+    # log-scale one, on the same samples, at least as little as Student t.
+    rng = np.random.default_rng(6)
+    hits = hits_t = 0
+    n_exp = 2000
+    true_mean = np.exp(0.5)
+    for _ in range(n_exp):
+        x = rng.lognormal(0.0, 1.0, size=50)
+        lo, hi = log_t_interval(x.mean(), x.std(ddof=1), 50, level=0.9)
+        hits += lo <= true_mean <= hi
+        lo, hi = stats.t.interval(0.9, 49, loc=x.mean(), scale=stats.sem(x))
+        hits_t += lo <= true_mean <= hi
+    assert abs(hits / n_exp - 0.9) < 0.07
+    assert hits >= hits_t
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_summary_intervals_never_leave_the_metric_range(seed):
+    from tetherswarm.experiments.monte_carlo import summarize
+    from tetherswarm.experiments.store import StoredRow
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 30))
+    rows = [
+        StoredRow(i, "s", None, {
+            "success": float(rng.random() < 0.95),
+            "connectivity_fraction": float(rng.choice([0.0, 1.0, rng.random()])),
+            "p_m": float(rng.exponential(0.01) * (rng.random() < 0.3)),
+        })
+        for i in range(n)
+    ]
+    for r in summarize(rows):
+        lo, hi = r["ci99"]
+        high = 1.0 if r["metric"] != "p_m" else np.inf
+        assert 0.0 <= lo <= r["mean"] <= hi <= high, r
+
+
+def test_a_value_outside_its_metric_range_is_an_error():
+    from tetherswarm.experiments.statistics import metric_interval
+
+    with pytest.raises(ValueError, match="success: a fraction outside"):
+        metric_interval([0.0, 1.5], "success")
+    with pytest.raises(ValueError, match="e_m: a negative value"):
+        metric_interval([-1.0, 1.5], "e_m")

@@ -175,3 +175,24 @@ def test_fig8_figure_draws_the_summary_means():
     line = ax.lines[0]
     assert np.allclose(line.get_xdata(), [0, 1, 2])
     assert np.allclose(line.get_ydata(), [30.0, 9.0, 8.0])
+
+
+def _assert_intervals_in_range(summary):
+    from tetherswarm.experiments.statistics import metric_range
+
+    checked = 0
+    for r in summary["rows"]:
+        assert r["interval"] in ("wilson", "log-t"), r
+        if r["ci99"] is None:
+            continue
+        lo, hi = r["ci99"]
+        low, high = (0.0, 1.0) if metric_range(r["metric"]) == "fraction" else (0.0, np.inf)
+        assert low <= lo <= r["mean"] <= hi <= high, r
+        checked += 1
+    assert checked > 0
+
+
+def test_no_interval_of_a_table1_or_a1_summary_leaves_its_metric_range(table1, landmark):
+    # Student-t intervals gave p_m [-0.028, 0.067] and tether_connected [0.69, 1.15].
+    _assert_intervals_in_range(table1)
+    _assert_intervals_in_range(landmark)

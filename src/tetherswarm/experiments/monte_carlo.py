@@ -29,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from tetherswarm.errors import TetherswarmError
-from tetherswarm.experiments.statistics import CONFIDENCE, mean_ci
+from tetherswarm.experiments.statistics import CONFIDENCE, METHODS, metric_interval, metric_range
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
 
 #: Signature of a study's trial body: ``(trial index, its SeedSequence, settings) -> rows``.
@@ -122,7 +122,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     """Aggregate stored rows over trials: one summary row per strategy, configuration, metric.
 
     Rows appear in the order their (strategy, configuration, metric) first appears in the
-    trial-ordered stream; undefined values (None) are left out of ``n``.
+    trial-ordered stream; undefined values (None) are left out of ``n``. Each row's interval
+    respects its metric's range (:func:`~tetherswarm.experiments.statistics.metric_interval`):
+    Wilson for fractions, Student t on the log scale for non-negative metrics; ``interval``
+    names the method.
     """
     groups: dict[tuple[str, int | None, str], list[float]] = {}
     for r in rows:
@@ -133,10 +136,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     out = []
     for (strategy, configuration, metric), values in groups.items():
         if values:
-            mean, std, lo, hi = mean_ci(values, level)
+            mean, std, lo, hi, method = metric_interval(values, metric, level)
             ci = None if lo is None else [lo, hi]
         else:
-            mean, std, ci = None, None, None
+            mean, std, ci, method = None, None, None, METHODS[metric_range(metric)]
         out.append(
             {
                 "strategy": strategy,
@@ -145,6 +148,7 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
                 "mean": mean,
                 "std": std,
                 "ci99": ci,
+                "interval": method,
                 "n": len(values),
             }
         )
