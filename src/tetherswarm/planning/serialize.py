@@ -60,6 +60,25 @@ def world_to_dict(world: World) -> dict[str, Any]:
     }
 
 
+def world_from_dict(w: dict[str, Any]) -> World:
+    """Inverse of :func:`world_to_dict`."""
+    return World(
+        bounds=tuple(float(b) for b in w["bounds"]),  # type: ignore[arg-type]
+        landmarks=tuple(
+            Landmark(
+                lm["id"],
+                np.asarray(lm["position"], dtype=float),
+                float(lm.get("variance_scale", 1.0)),
+            )
+            for lm in w["landmarks"]
+        ),
+        obstacles=tuple(
+            Obstacle(np.asarray(o["vertices"], dtype=float), bool(o["known"]), o.get("name", ""))
+            for o in w["obstacles"]
+        ),
+    )
+
+
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
     """Return the ``plan.json`` content of a plan (JSON-ready; ``inf``/``nan`` as null).
 
@@ -130,22 +149,7 @@ def plan_from_dict(data: dict[str, Any]) -> Plan:
     """
     if data.get("format") != FORMAT:
         raise ValueError(f"not a {FORMAT} document (format: {data.get('format')!r})")
-    w = data["world"]
-    world = World(
-        bounds=tuple(float(b) for b in w["bounds"]),  # type: ignore[arg-type]
-        landmarks=tuple(
-            Landmark(
-                lm["id"],
-                np.asarray(lm["position"], dtype=float),
-                float(lm.get("variance_scale", 1.0)),
-            )
-            for lm in w["landmarks"]
-        ),
-        obstacles=tuple(
-            Obstacle(np.asarray(o["vertices"], dtype=float), bool(o["known"]), o.get("name", ""))
-            for o in w["obstacles"]
-        ),
-    )
+    world = world_from_dict(data["world"])
     pp = data["params"]
     params = PlannerParams(
         sensing_range=float(pp["sensing_range"]),
