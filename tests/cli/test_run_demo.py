@@ -87,3 +87,14 @@ def test_demo_writes_its_files(tmp_path: Path, capsys) -> None:
     assert results["tether"]["p_m"] < results["open-loop"]["p_m"]
     printed = capsys.readouterr().out
     assert "tether" in printed and "open-loop" in printed and "static" in printed
+
+
+def test_demo_table_headers_keep_their_units() -> None:
+    from rich.console import Console
+
+    from tetherswarm.cli.demo import comparison_table
+
+    console = Console(width=200, record=True)
+    console.print(comparison_table({}))
+    text = console.export_text()
+    assert "mean e_m [mm]" in text and "last e_m [mm]" in text

@@ -1,4 +1,4 @@
-"""Command-line interface: ``tetherswarm validate | plan | run | demo | experiment | export``.
+"""Command-line interface: ``tetherswarm demo | validate | plan | run | plot | experiment | ...``.
 
 Each command lives in its own module of this package and registers itself on :data:`app`.
 Errors the user can fix (:class:`~tetherswarm.errors.TetherswarmError`) are printed without a
@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import sys
+from typing import Annotated
 
 import typer
 
@@ -19,17 +20,34 @@ app = typer.Typer(
     name="tetherswarm",
     help="Closed-loop motion control of robotic swarms with tethers of mobile sensors.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
 )
 
+def _version(value: bool) -> None:
+    if value:
+        from tetherswarm import __version__
+
+        typer.echo(f"tetherswarm {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
     """Closed-loop motion control of robotic swarms with tethers of mobile sensors."""
 
 
 #: Command modules, in the order their commands are listed in ``--help``.
-COMMAND_MODULES = ("demo", "validate", "plan", "run", "experiment", "export")
+COMMAND_MODULES = (
+    "demo", "validate", "plan", "run", "plot", "experiment", "export", "export_plan", "schema"
+)
 
 
 def _register() -> None:

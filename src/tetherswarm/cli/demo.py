@@ -2,14 +2,14 @@
 
 Plans the tethers of the default scenario (the paper's Fig. 11 set-up), runs the tether
 strategy and both baselines on the same seed, prints the comparison and writes, under
-``DIR`` (default ``./tetherswarm-demo/``): ``plan.png``, ``errors.png`` (motion error per
-configuration, all strategies), ``final-<strategy>.png``, ``result-<strategy>.json`` and
-``run.gif`` (the tether strategy's execution).
+``DIR`` (default ``./tetherswarm-demo/``, never replaced without ``--force``): ``plan.png``,
+``errors.png`` (motion error per configuration, all strategies), ``final-<strategy>.png``,
+``result-<strategy>.json`` (with its ``.npz`` and ``.plan.json`` sidecars) and ``run.gif``
+(the tether strategy's execution).
 """
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -18,7 +18,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
-from tetherswarm.cli import app
+from tetherswarm.cli import app, fail
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
 from tetherswarm.experiments.single_run import STRATEGIES, RunResult, run_scenario
 from tetherswarm.planning.tether_plan import plan_tethers
@@ -27,7 +27,8 @@ from tetherswarm.planning.tether_plan import plan_tethers
 def comparison_table(results: dict[str, RunResult]) -> Table:
     """One row per strategy: p_m, mean and last corrected error, sensors, connectivity."""
     t = Table(title="strategies on the same noise seed")
-    for name in ("strategy", "p_m (eq. 19)", "mean e_m [mm]", "last e_m [mm]", "sensors",
+    # "\\[" : a bare "[mm]" is rich markup and would vanish from the header.
+    for name in ("strategy", "p_m (eq. 19)", "mean e_m \\[mm]", "last e_m \\[mm]", "sensors",
                  "tethers held"):  # fmt: skip
         t.add_column(name, justify="left" if name == "strategy" else "right")
     for name, r in results.items():
@@ -46,11 +47,18 @@ def demo(
     seed: Annotated[
         int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
     ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace a demo already in the output directory.")
+    ] = False,
 ) -> None:
     """Plan and run the default scenario with all three strategies; write pictures."""
+    from tetherswarm.experiments.result_files import write_result
     from tetherswarm.plotting.plan import save_plan_figure
     from tetherswarm.plotting.run import animate_run, plot_errors, plot_final, save_figure
 
+    if not force and (out / "result-tether.json").exists():
+        raise fail(f"--out {out}: already holds a demo; pass --force to replace it or choose "
+                   "another --out")  # fmt: skip
     console = Console()
     setup = load_scenario(builtin_scenario_path("default")).setup()
     out.mkdir(parents=True, exist_ok=True)
@@ -68,9 +76,8 @@ def demo(
                                          record_frames=name == "tether")  # fmt: skip
             progress.advance(task)
             progress.update(task, description=f"drawing {name}")
-            path = out / f"result-{name}.json"
-            path.write_text(json.dumps(results[name].to_dict(), indent=1))
-            written += [path, save_figure(plot_final(results[name]), out / f"final-{name}.png")]
+            written += write_result(results[name], out / f"result-{name}.json")
+            written.append(save_figure(plot_final(results[name]), out / f"final-{name}.png"))
             progress.advance(task)
         progress.update(task, description="animating")
         written.append(save_figure(plot_errors(results), out / "errors.png"))

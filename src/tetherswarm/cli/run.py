@@ -10,19 +10,22 @@ from __future__ import annotations
 import json
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
-from tetherswarm.cli import app
+from tetherswarm.cli import app, fail
+from tetherswarm.cli.progress import Status
 from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
     load_scenario,
     resolve_scenario_path,
 )
 from tetherswarm.experiments.single_run import RunResult, run_scenario
+from tetherswarm.planning.types import Plan
 
 
 class Strategy(StrEnum):
@@ -81,17 +84,141 @@ def events_table(result: RunResult) -> Table:
     return t
 
 
-def write_outputs(result: RunResult, out: Path, *, animate: bool) -> list[Path]:
-    """Write ``result.json``, ``final.png`` and (``animate``) ``run.gif`` into ``out``."""
-    from tetherswarm.plotting.run import animate_run, plot_final, save_figure
+def write_outputs(
+    result: RunResult, out: Path, *, animate: bool, status: Any = None
+) -> list[Path]:
+    """Write ``result.json`` (with its sidecars) and the pictures of :func:`write_pictures`."""
+    from tetherswarm.experiments.result_files import write_result
 
-    out.mkdir(parents=True, exist_ok=True)
-    written = [out / "result.json"]
-    written[0].write_text(json.dumps(result.to_dict(), indent=1))
-    written.append(save_figure(plot_final(result), out / "final.png"))
+    written = write_result(result, out / "result.json")
+    return written + write_pictures(result, out, animate=animate, status=status)
+
+
+def write_pictures(
+    result: RunResult, out: Path, *, animate: bool, status: Any = None
+) -> list[Path]:
+    """Write ``final.png``, ``errors.png`` and (``animate``, with frames) ``run.gif``."""
+    from tetherswarm.plotting.run import animate_run, plot_errors, plot_final, save_figure
+
+    written = [save_figure(plot_final(result), out / "final.png")]
+    written.append(save_figure(plot_errors({result.strategy: result}), out / "errors.png"))
     if animate:
-        written.append(animate_run(result, out / "run.gif"))
+        written.append(
+            animate_run(result, out / "run.gif", progress=None if status is None else status.frames)
+        )
     return written
+
+
+def default_out(
+    scenario: str,
+    strategy: str,
+    estimator: str | None,
+    backend: str,
+    seed: int,
+    overrides: list[str],
+    *,
+    replan: bool = True,
+    plan_text: str | None = None,
+) -> Path:
+    """``tetherswarm-run/<scenario>-<strategy>-<estimator>-<backend>-seed<N>[-set<hash>]...``.
+
+    Named from everything that changes the result: two runs that differ in any of it never
+    share a folder. ``--set`` overrides are hashed in their order (a later one wins).
+
+    >>> default_out("fig11", "tether", "paper", "sim", 11, [])
+    PosixPath('tetherswarm-run/fig11-tether-paper-sim-seed11')
+    >>> default_out("fig11", "open-loop", None, "sim", 2, ["sensors.n_sensors=6"]).name
+    'fig11-open-loop-sim-seed2-set1c9d2f'
+    """
+    import hashlib
+
+    parts = [scenario, strategy, *([estimator] if estimator else []), backend, f"seed{seed}"]
+    if overrides:
+        parts.append("set" + hashlib.sha256("\n".join(overrides).encode()).hexdigest()[:6])
+    if not replan:
+        parts.append("noreplan")
+    if plan_text is not None:
+        parts.append("plan" + hashlib.sha256(plan_text.encode()).hexdigest()[:6])
+    safe = "-".join(parts).replace("/", "_").replace(" ", "_")
+    return Path("tetherswarm-run") / safe
+
+
+def refuse_overwrite(out: Path, force: bool) -> None:
+    """Raise exit status 2 if ``out`` already holds a run and ``force`` is not given."""
+    if not force and (out / "result.json").exists():
+        raise fail(
+            f"--out {out}: already holds a run (result.json); pass --force to replace it "
+            "or choose another --out"
+        )
+
+
+def check_plan(plan: Plan, setup: Any, path: Path) -> None:
+    """Exit 2 unless ``plan`` was made for ``setup``: configurations, sensors and known world."""
+    from tetherswarm.planning.serialize import world_to_dict
+
+    name = f"--plan {path}"
+    want, got = setup.configurations, plan.configurations
+    if len(got) != len(want):
+        raise fail(f"{name}: {len(got) - 1} configurations, scenario {setup.name} has "
+                   f"{len(want) - 1}")  # fmt: skip
+    for i, (a, b) in enumerate(zip(got, want, strict=True)):
+        if a.p_GR.shape != b.p_GR.shape or not np.allclose(a.p_GR, b.p_GR, atol=1e-6):
+            raise fail(f"{name}: configuration C{i} differs from scenario {setup.name}'s "
+                       "(robot positions)")  # fmt: skip
+    if plan.params.n_sensors != setup.roster.n_sensors:
+        raise fail(f"{name}: planned for {plan.params.n_sensors} sensors, scenario "
+                   f"{setup.name} has {setup.roster.n_sensors}")  # fmt: skip
+    if world_to_dict(plan.world) != world_to_dict(setup.world.known()):
+        raise fail(f"{name}: planned for another world (obstacles, landmarks or bounds) than "
+                   f"scenario {setup.name}'s known world")  # fmt: skip
+
+
+def load_plan(path: Path) -> tuple[Plan, str]:
+    """Read a ``plan.json`` (exit 2 with the reason if it is not one)."""
+    from tetherswarm.planning.serialize import plan_from_dict
+
+    try:
+        text = path.read_text()
+        return plan_from_dict(json.loads(text)), text
+    except OSError as exc:
+        raise fail(f"--plan {path}: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise fail(f"--plan {path}: not a plan.json ({type(exc).__name__}: {exc})") from None
+
+
+def run_summary(result: RunResult, written: list[Path]) -> dict[str, Any]:
+    """Return the machine-readable summary ``--json`` prints (docs/RESULT_FORMAT.md)."""
+
+    def num(x: float | None) -> float | None:
+        return None if x is None or not np.isfinite(x) else float(x)
+
+    return {
+        "format": "tetherswarm.run-summary/1",
+        "scenario": result.scenario,
+        "strategy": result.strategy,
+        "estimator": result.estimator,
+        "backend": result.backend,
+        "seed": result.seed,
+        "p_m": num(result.p_m),
+        "aborted": result.aborted,
+        "sensors_used": result.sensors_used,
+        "events": len(result.events),
+        "configurations": [
+            {
+                "index": c.index,
+                "connectivity_point": c.connectivity_point,
+                "e_m_initial": num(c.e_m_initial),
+                "e_m_final": num(c.e_m_final),
+                "e_m_hat_final": num(c.e_m_hat_final),
+                "e_l": num(c.e_l),
+                "corrections": c.corrections,
+                "tether_connected": c.tether_connected,
+            }
+            for c in result.configurations
+        ],
+        "seconds": result.timings.get("total"),
+        "files": [str(p) for p in written],
+    }
 
 
 @app.command()
@@ -108,8 +235,13 @@ def run(
         int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
     ] = None,
     out: Annotated[
-        Path, typer.Option("--out", help="Output directory (created if missing).")
-    ] = Path("tetherswarm-run"),
+        Path | None,
+        typer.Option(
+            "--out",
+            help="Output directory (created if missing; default: tetherswarm-run/ and a name "
+            "made of scenario, strategy, estimator, backend, seed and a hash of --set).",
+        ),
+    ] = None,
     animate: Annotated[bool, typer.Option("--animate", help="Also write run.gif.")] = False,
     backend: Annotated[
         Backend, typer.Option("--backend", help="Simulator: ours or IR-SIM.")
@@ -125,37 +257,83 @@ def run(
             help="Re-plan online on obstacles, lost sensors and failed switches (IV.C).",
         ),
     ] = True,
+    plan_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--plan",
+            help="Execute this plan.json (tetherswarm plan --out) instead of planning; it must "
+            "have been made for this scenario.",
+        ),
+    ] = None,
+    force: Annotated[
+        bool, typer.Option("--force", help="Replace a run already in the output directory.")
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")
+    ] = False,
+    as_json: Annotated[
+        bool,
+        typer.Option("--json", help="Print a machine-readable summary on stdout (no tables)."),
+    ] = False,
 ) -> None:
     """Run one strategy on a scenario and score it against the simulator's truth.
 
-    A run that cannot continue writes everything done up to then, then exits with status 2.
+    Writes result.json (with result.npz and result.plan.json beside it, docs/RESULT_FORMAT.md),
+    final.png, errors.png and, with --animate, run.gif. A run that cannot continue writes
+    everything done up to then, then exits with status 2.
     """
-    sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
-    setup = sc.setup()
-    stopped: RunAborted | None = None
-    try:
-        result = run_scenario(
-            setup,
-            strategy=strategy.value,
-            estimator=estimator.value if estimator is not None else None,
-            seed=seed,
-            backend=backend.value,
-            record_frames=animate,
-            replanning=replan,
+    with Status("run", enabled=not (quiet or as_json)) as status:
+        status.update("loading the scenario")
+        sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
+        setup = sc.setup()
+        status.n = len(setup.configurations) - 1
+        plan = plan_text = None
+        if plan_file is not None:
+            if strategy is not Strategy.tether:
+                raise fail(f"--plan: only the tether strategy executes a plan, not {strategy}")
+            plan, plan_text = load_plan(plan_file)
+            check_plan(plan, setup, plan_file)
+        resolved_estimator = (
+            None if strategy is Strategy.open_loop
+            else (estimator.value if estimator is not None else setup.controller.localizer.method)
+        )  # fmt: skip
+        resolved_seed = setup.seed if seed is None else seed
+        if out is None:
+            out = default_out(setup.name, strategy.value, resolved_estimator, backend.value,
+                              resolved_seed, list(overrides or ()), replan=replan,
+                              plan_text=plan_text)  # fmt: skip
+        refuse_overwrite(out, force)
+        stopped: RunAborted | None = None
+        try:
+            result = run_scenario(
+                setup,
+                strategy=strategy.value,
+                estimator=estimator.value if estimator is not None else None,
+                seed=seed,
+                backend=backend.value,
+                record_frames=animate,
+                replanning=replan,
+                plan=plan,
+                progress=status,
+            )
+        except RunAborted as exc:
+            if not isinstance(exc.partial, RunResult):
+                raise
+            stopped, result = exc, exc.partial
+        status.update("writing result.json and the pictures")
+        written = write_outputs(result, out, animate=animate, status=status)
+    if as_json:
+        typer.echo(json.dumps(run_summary(result, written), indent=1))
+    elif not quiet:
+        console = Console()
+        console.print(result_table(result))
+        console.print(
+            f"p_m (eq. 19) = {result.p_m:.4f}; sensors used: {result.sensors_used}; "
+            f"events: {len(result.events)}; {result.timings['total']:.2f} s"
         )
-    except RunAborted as exc:
-        if not isinstance(exc.partial, RunResult):
-            raise
-        stopped, result = exc, exc.partial
-    console = Console()
-    console.print(result_table(result))
-    console.print(
-        f"p_m (eq. 19) = {result.p_m:.4f}; sensors used: {result.sensors_used}; "
-        f"events: {len(result.events)}; {result.timings['total']:.2f} s"
-    )
-    if result.events:
-        console.print(events_table(result))
-    for path in write_outputs(result, out, animate=animate):
-        console.print(f"wrote {path}")
+        if result.events:
+            console.print(events_table(result))
+        for path in written:
+            console.print(f"wrote {path}")
     if stopped is not None:
         raise stopped

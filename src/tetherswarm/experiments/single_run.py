@@ -12,7 +12,7 @@ corrections (eq. 17), the controller's own estimate of it (eq. 18), the localiza
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -179,6 +179,10 @@ class RunResult:
         configurations are those completed before.
     replans : tuple of Replan
         The re-plans the controller used (IV.C), in order.
+    estimates : list of (int, int, str, ndarray)
+        With frames: the controller's belief of the robots after each localization, as
+        ``(frame index, configuration, stage, X_GR_est (n_R, 3))``; the belief holds from
+        that frame on (not serialized in :meth:`to_dict`; see ``docs/RESULT_FORMAT.md``).
     """
 
     scenario: str
@@ -199,6 +203,7 @@ class RunResult:
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
     aborted: str | None = None
     replans: tuple[Replan, ...] = ()
+    estimates: list[tuple[int, int, str, FloatArray]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``result.json`` content (all but ``timings`` is reproducible)."""
@@ -280,6 +285,25 @@ class _FaultInjector:
         return self._sim.sense()
 
 
+class _Progress:
+    """A SwarmIO in front of the simulator that reports each command's stage and configuration."""
+
+    def __init__(self, io: SwarmIO, report: Callable[[str, int], None]) -> None:
+        self._io = io
+        self._report = report
+
+    @property
+    def roster(self) -> Roster:
+        return self._io.roster
+
+    def execute(self, commands: Commands) -> Executed:
+        self._report(commands.stage, commands.configuration)
+        return self._io.execute(commands)
+
+    def sense(self) -> Measurements:
+        return self._io.sense()
+
+
 @dataclass
 class _Score:
     """Truth read at the checkpoints of one configuration."""
@@ -313,6 +337,7 @@ def run_scenario(
     plan: Plan | None = None,
     replanning: bool = True,
     replan_params: ReplanParams | None = None,
+    progress: Callable[[str, int], None] | None = None,
 ) -> RunResult:
     """Run one strategy on ``setup`` and score it against the truth.
 
@@ -337,6 +362,9 @@ def run_scenario(
         on revealed obstacles, lost sensors and failed connectivity switches (tether
         strategy). False: the events are only recorded (the baseline of the ``faults`` study).
     replan_params : ReplanParams, optional
+    progress : callable, optional
+        Called as ``progress(stage, configuration)``: ``("planning", 0)`` before planning,
+        then with the stage and configuration of every command sent to the robots.
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
     random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
@@ -370,6 +398,8 @@ def run_scenario(
     configurations = setup.configurations
 
     t0 = time.perf_counter()
+    if progress is not None:
+        progress("planning", 0)
     if strategy == "tether" and plan is None:
         plan = plan_tethers(setup.world.known(), configurations, setup.planner)
     t_plan = time.perf_counter() - t0
@@ -410,10 +440,17 @@ def run_scenario(
                 slips.append(slip)
                 io = slip
 
+    if progress is not None:
+        io = _Progress(io, progress)
+
     robots = roster.robots
     scores: dict[int, _Score] = {}
+    estimates: list[tuple[int, int, str, FloatArray]] = []
 
     def on_checkpoint(cp: Checkpoint) -> None:
+        if record_frames and cp.stage != "tether":
+            estimates.append((len(sim.log.frames) - 1, cp.configuration, cp.stage,
+                              np.array(cp.X_GR_est, dtype=float)))  # fmt: skip
         X = sim.truth_X_GM()
         s = scores.setdefault(cp.configuration, _Score())
         if cp.stage == "tether":
@@ -522,6 +559,7 @@ def run_scenario(
         frames=list(sim.log.frames) if record_frames else [],
         aborted=str(aborted) if aborted is not None else None,
         replans=tuple(replanner.replans) if replanner is not None else (),
+        estimates=estimates,
     )
     if aborted is not None:
         aborted.partial = result

@@ -7,9 +7,10 @@ matplotlib ``Axes`` (a new headless figure when none is given); nothing here use
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -35,14 +36,20 @@ def _new_axes(figsize: tuple[float, float] = (10.0, 6.0)) -> Axes:
 
 
 def draw_world(world: World, ax: Axes) -> None:
-    """Obstacles (unknown ones hatched), landmarks and the home base."""
+    """Obstacles (unknown ones hatched), landmarks and the home base, each in the legend."""
+    labelled: set[bool] = set()
     for obs in world.obstacles:
+        label = None
+        if obs.known not in labelled:
+            labelled.add(obs.known)
+            label = "obstacle (known)" if obs.known else "obstacle (unknown to the planner)"
         ax.add_patch(
             PolygonPatch(np.asarray(obs.vertices), closed=True,
                          facecolor="0.6" if obs.known else "none", edgecolor="0.3",
-                         hatch=None if obs.known else "//", linewidth=0.8)
+                         hatch=None if obs.known else "//", linewidth=0.8, label=label)
         )  # fmt: skip
-    ax.plot([0.0], [0.0], marker="s", color="k", markersize=8, linestyle="none", label="L0")
+    ax.plot([0.0], [0.0], marker="s", color="k", markersize=8, linestyle="none",
+            label="L0 (home base)")  # fmt: skip
     if world.landmarks:
         p = world.p_GL
         ax.plot(p[:, 0], p[:, 1], marker="^", color="tab:orange", markersize=8,
@@ -61,9 +68,9 @@ def _chain_points(world: World, cp: str | None, p_chain: FloatArray) -> FloatArr
 def plot_final(result: RunResult, ax: Axes | None = None) -> Axes:
     """Draw the desired and final true robot positions of every configuration, with tethers.
 
-    Desired positions are blue dots, final true ones red stars, the final tethers at their
-    true positions green crosses linked from the connectivity point: all configurations
-    superposed, like the paper's Fig. 15.
+    Desired positions are blue dots, final true ones red stars, each robot's desired and true
+    position linked by a grey line, the final tethers at their true positions green crosses
+    linked from the connectivity point: all configurations superposed, like the paper's Fig. 15.
     """
     if ax is None:
         ax = _new_axes()
@@ -71,6 +78,10 @@ def plot_final(result: RunResult, ax: Axes | None = None) -> Axes:
     n_R = result.roster.n_robots
     for k, c in enumerate(result.configurations):
         first = k == 0
+        links = np.full((3 * len(c.p_GR_des), 2), np.nan)
+        links[0::3], links[1::3] = c.p_GR_des, c.p_GR_true
+        ax.plot(links[:, 0], links[:, 1], "-", color="0.45", linewidth=0.7,
+                label="desired → true" if first else None)  # fmt: skip
         ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], "o", color="tab:blue", markersize=4,
                 label="desired" if first else None)  # fmt: skip
         ax.plot(c.p_GR_true[:, 0], c.p_GR_true[:, 1], "*", color="tab:red", markersize=6,
@@ -110,6 +121,9 @@ def plot_errors(results: Mapping[str, RunResult], ax: Axes | None = None) -> Axe
             ax.plot(i, [c.e_m_initial for c in r.configurations], "*--", color="tab:blue",
                     label="tether (initial motion)")  # fmt: skip
     ax.set_yscale("log")
+    first = next(iter(results.values()), None)
+    if first is not None:
+        ax.set_title(f"{first.scenario}: motion error per configuration, seed {first.seed}")
     ax.set_xlabel("configuration")
     ax.set_ylabel("motion error e_m [mm]")
     ax.legend(fontsize=8)
@@ -128,53 +142,51 @@ def save_figure(ax: Axes, path: str | os.PathLike[str], dpi: int = 110) -> Path:
     return out
 
 
-def animate_run(
-    result: RunResult,
-    path: str | os.PathLike[str],
-    *,
-    max_frames: int = 120,
-    fps: int = 10,
-    dpi: int = 70,
-) -> Path:
-    """Write a GIF of the whole execution: swarm, sensors, tether links, landmarks.
+STAGE_NAMES = {
+    "start": "start",
+    "tether": "tether-motion",
+    "initial": "initial swarm-motion",
+    "correction": "closed-loop correction",
+}
 
-    Needs ``result.frames`` (``run_scenario(..., record_frames=True)``); frames are evenly
-    subsampled to at most ``max_frames``.
+
+@dataclass(frozen=True)
+class AnimationFrame:
+    """What one frame of :func:`animate_run` draws.
+
+    Parameters
+    ----------
+    stage : str
+    configuration : int
+    p_GR, p_GS : (n, 2) ndarray
+        True robot and sensor positions [mm].
+    p_chain : (k, 2) ndarray
+        The active tether, from its connectivity point through its sensors (true positions).
+    p_GR_est : (n_R, 2) ndarray or None
+        The controller's belief of the robots after its last localization (None before one).
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
 
+    stage: str
+    configuration: int
+    p_GR: FloatArray
+    p_GS: FloatArray
+    p_chain: FloatArray
+    p_GR_est: FloatArray | None
+
+
+def animation_frames(result: RunResult, max_frames: int = 120) -> list[AnimationFrame]:
+    """Return the frames :func:`animate_run` draws, evenly subsampled to ``max_frames``."""
     if not result.frames:
         raise ValueError("animate_run: the result has no frames (run with record_frames=True)")
     frames = result.frames
     step = max(1, int(np.ceil(len(frames) / max_frames)))
-    picked = frames[::step]
-    if picked[-1] is not frames[-1]:
-        picked.append(frames[-1])
+    picked = list(range(0, len(frames), step))
+    if picked[-1] != len(frames) - 1:
+        picked.append(len(frames) - 1)
     roster, world = result.roster, result.world
     robots, sensors = roster.robots, roster.sensors
     by_index = {c.index: c for c in result.configurations}
-    X_all = np.concatenate([f[2][:, :2] for f in frames])
-    lo, hi = X_all.min(axis=0), X_all.max(axis=0)
-    if world.landmarks:
-        lo = np.minimum(lo, world.p_GL.min(axis=0))
-        hi = np.maximum(hi, world.p_GL.max(axis=0))
-    pad = 0.08 * float(np.max(hi - lo)) + 50.0
-
-    ax = _new_axes((7.0, 4.5))
-    fig = ax.figure
-    assert isinstance(fig, Figure)
-    draw_world(world, ax)
-    for c in result.configurations:
-        ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], ".", color="tab:blue", markersize=2,
-                alpha=0.5)  # fmt: skip
-    ax.set_xlim(lo[0] - pad, hi[0] + pad)
-    ax.set_ylim(lo[1] - pad, hi[1] + pad)
-    ax.set_aspect("equal")
-    (rob,) = ax.plot([], [], "o", color="tab:red", markersize=4, label="robots")
-    (sen,) = ax.plot([], [], "s", color="tab:green", markersize=4, label="sensors")
-    (link,) = ax.plot([], [], "-", color="tab:green", linewidth=0.8)
-    title = ax.set_title("")
-    ax.legend(loc="upper left", fontsize=7)
+    estimates = sorted(result.estimates, key=lambda e: e[0])
 
     def chain_of(stage: str, i: int) -> tuple[str | None, tuple[int, ...]]:
         c = by_index.get(i)
@@ -184,18 +196,85 @@ def animate_run(
             return c.intermediate_connectivity_point, c.intermediate_chain
         return c.connectivity_point, c.chain
 
-    def update(k: int) -> tuple:
-        stage, i, X = picked[k]
-        rob.set_data(X[robots, 0], X[robots, 1])
-        sen.set_data(X[sensors, 0], X[sensors, 1])
+    out = []
+    e = 0
+    latest: FloatArray | None = None
+    for f in picked:
+        stage, i, X = frames[f]
+        while e < len(estimates) and estimates[e][0] <= f:
+            latest = np.asarray(estimates[e][3][:, :2], dtype=float)
+            e += 1
         cp, chain = chain_of(stage, i)
         pts = _chain_points(world, cp, X[list(chain), :2]) if chain else np.zeros((0, 2))
-        link.set_data(pts[:, 0], pts[:, 1])
-        title.set_text(f"{result.strategy}: C{i} {stage}")
-        return rob, sen, link, title
+        out.append(AnimationFrame(stage, int(i), X[robots, :2], X[sensors, :2], pts, latest))
+    return out
+
+
+def animate_run(
+    result: RunResult,
+    path: str | os.PathLike[str],
+    *,
+    max_frames: int = 120,
+    fps: int = 10,
+    dpi: int = 70,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Write a GIF of the whole execution: swarm, sensors, tether links, landmarks, estimates.
+
+    Needs ``result.frames`` (``run_scenario(..., record_frames=True)``); frames are evenly
+    subsampled to at most ``max_frames`` (:func:`animation_frames`). Each frame shows the true
+    robots and sensors, the active tether, the controller's belief after its last
+    localization and, in the title, the scenario, strategy, configuration and stage.
+    ``progress(frame, total)`` is called as frames are written.
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    picked = animation_frames(result, max_frames)
+    world = result.world
+    X_all = np.concatenate([f[2][:, :2] for f in result.frames])
+    lo, hi = X_all.min(axis=0), X_all.max(axis=0)
+    if world.landmarks:
+        lo = np.minimum(lo, world.p_GL.min(axis=0))
+        hi = np.maximum(hi, world.p_GL.max(axis=0))
+    pad = 0.08 * float(np.max(hi - lo)) + 50.0
+    n_C = len(result.configurations)
+
+    ax = _new_axes((7.5, 5.0))
+    fig = ax.figure
+    assert isinstance(fig, Figure)
+    draw_world(world, ax)
+    for k, c in enumerate(result.configurations):
+        ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], ".", color="tab:blue", markersize=2,
+                alpha=0.5, label="desired" if k == 0 else None)  # fmt: skip
+    ax.set_xlim(lo[0] - pad, hi[0] + pad)
+    ax.set_ylim(lo[1] - pad, hi[1] + pad)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    (rob,) = ax.plot([], [], "o", color="tab:red", markersize=4, label="robots (true)")
+    (est,) = ax.plot([], [], "+", color="k", markersize=5,
+                     label="robots (estimate, last fix)")  # fmt: skip
+    (sen,) = ax.plot([], [], "s", color="tab:green", markersize=4, label="sensors (true)")
+    (link,) = ax.plot([], [], "-", color="tab:green", linewidth=0.8, label="tether")
+    title = ax.set_title("", fontsize=9)
+    ax.legend(loc="upper left", fontsize=6, framealpha=0.8)
+
+    def update(k: int) -> tuple[Any, ...]:
+        f = picked[k]
+        rob.set_data(f.p_GR[:, 0], f.p_GR[:, 1])
+        sen.set_data(f.p_GS[:, 0], f.p_GS[:, 1])
+        link.set_data(f.p_chain[:, 0], f.p_chain[:, 1])
+        if f.p_GR_est is None:
+            est.set_data([], [])
+        else:
+            est.set_data(f.p_GR_est[:, 0], f.p_GR_est[:, 1])
+        stage = STAGE_NAMES.get(f.stage, f.stage)
+        title.set_text(f"{result.scenario}: {result.strategy}, seed {result.seed}, "
+                       f"C{f.configuration}/{n_C} {stage}")  # fmt: skip
+        return rob, sen, link, est, title
 
     anim = FuncAnimation(fig, update, frames=len(picked), blit=False)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
+    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi, progress_callback=progress)
     return out
