@@ -100,3 +100,18 @@ def test_export_csv_has_one_row_per_trial_strategy_and_configuration(tmp_path):
     ]
     assert float(table[2]["y"]) == 0.25 and table[2]["x"] == ""
     assert table[1]["spawn_key"] == "1"
+
+
+@pytest.mark.parametrize(("version", "says"), [(0, "older"), (7, "newer")])
+def test_a_store_of_another_format_is_refused_with_how_to_proceed(tmp_path, version, says):
+    path = tmp_path / "s.sqlite"
+    Store.open(path, IDENTITY, runs=1).close()
+    with sqlite3.connect(path) as db:
+        db.execute(f"PRAGMA user_version = {version}")
+    before = path.read_bytes()
+    with pytest.raises(StoreMismatchError, match=f"store format {version}, {says}") as err:
+        Store.open(path, IDENTITY, runs=1)
+    assert ("run the study again into a new --store" if version == 0 else "upgrade") in str(
+        err.value
+    )
+    assert path.read_bytes() == before

@@ -196,3 +196,17 @@ def test_no_interval_of_a_table1_or_a1_summary_leaves_its_metric_range(table1, l
     # Student-t intervals gave p_m [-0.028, 0.067] and tether_connected [0.69, 1.15].
     _assert_intervals_in_range(table1)
     _assert_intervals_in_range(landmark)
+
+
+def test_summary_records_its_format_and_the_software_versions(table1):
+    import platform
+
+    import scipy
+
+    import tetherswarm
+
+    assert table1["format"] == "tetherswarm.summary/2"
+    v = table1["versions"]
+    assert v["python"] == platform.python_version()
+    assert (v["numpy"], v["scipy"]) == (np.__version__, scipy.__version__)
+    assert v["tetherswarm"].startswith(tetherswarm.__version__)

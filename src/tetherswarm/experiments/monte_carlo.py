@@ -335,10 +335,32 @@ class StudyRun:
         return self.computed / self.seconds if self.computed and self.seconds > 0 else 0.0
 
 
-def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> dict[str, Any]:
+#: Identifies the format of ``summary.json`` and its version (1: no ``format`` key, Student-t
+#: intervals for every metric, no ``versions``).
+SUMMARY_FORMAT = "tetherswarm.summary/2"
+
+
+def software_versions(code: str = "") -> dict[str, str]:
+    """Versions of what computed a summary: tetherswarm (``code``), Python, numpy, scipy."""
+    import platform
+
+    import scipy
+
+    return {
+        "tetherswarm": code or code_version(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+def build_summary(
+    study: Study, prepared: Prepared, rows: list[StoredRow], code: str = ""
+) -> dict[str, Any]:
     """Build the ``summary.json`` content of a study from its stored rows."""
     summary_rows = summarize(rows)
     summary: dict[str, Any] = {
+        "format": SUMMARY_FORMAT,
         "experiment": study.name,
         "title": study.title,
         "runs": prepared.runs,
@@ -346,6 +368,7 @@ def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> di
         "trials": len({r.trial for r in rows}),
         **{k: prepared.identity[k] for k in ("scenario", "scenario_hash", "settings")},
         "confidence": CONFIDENCE,
+        "versions": software_versions(code),
         "rows": summary_rows,
     }
     if study.extras is not None:
@@ -474,7 +497,7 @@ def run_study(
                             bar.advance(task)
                         top_up()
         rows = list(db.rows(prepared.runs))
-        summary = build_summary(study, prepared, rows)
+        summary = build_summary(study, prepared, rows, code)
         path = db.path
     return StudyRun(
         summary=summary,

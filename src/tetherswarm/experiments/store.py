@@ -198,11 +198,24 @@ class Store:
                 f"store {p} exists and is not a tetherswarm store ({exc}); "
                 "pass another --store (an existing file is never overwritten)"
             ) from None
-        if not {"meta", "trials", "rows"} <= tables or version != STORE_VERSION:
+        if not {"meta", "trials", "rows"} <= tables:
             db.close()
             raise StoreMismatchError(
                 f"store {p} exists and is not a tetherswarm store (version {version}); "
                 "pass another --store (an existing file is never overwritten)"
+            )
+        if version != STORE_VERSION:
+            db.close()
+            if version > STORE_VERSION:
+                raise StoreMismatchError(
+                    f"store {p} has store format {version}, newer than this tetherswarm's "
+                    f"({STORE_VERSION}): upgrade tetherswarm to read it"
+                )
+            raise StoreMismatchError(
+                f"store {p} has store format {version}, older than this tetherswarm's "
+                f"({STORE_VERSION}): its trials are reproducible from the seed, so run the "
+                "study again into a new --store (or export the old one to CSV with the "
+                "tetherswarm release that wrote it); the old file is left as it is"
             )
         db.execute("PRAGMA journal_mode=WAL")
         db.execute("PRAGMA synchronous=NORMAL")
