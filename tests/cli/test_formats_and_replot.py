@@ -1,4 +1,4 @@
-"""The tool reads what it writes: result.json + sidecars, ``plot``, ``run --plan``, output folders."""
+"""The tool reads what it writes: result.json and sidecars, plot, run --plan, output folders."""
 
 from __future__ import annotations
 

@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Roster
 from tetherswarm.control.log import Event, RunLog
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.single_run import ConfigurationResult, RunResult
+from tetherswarm.interface.swarm_io import Roster
 from tetherswarm.planning.serialize import (
     plan_from_dict,
     plan_to_dict,
