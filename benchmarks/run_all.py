@@ -1,10 +1,14 @@
 """Run every benchmark in one process; print the ratios and scaling exponents measured in this
-run and write them, with the raw measurements, to ``benchmarks/results.json``.
+run and, with ``--out FILE``, write them with the raw measurements to ``FILE``.
 
     python benchmarks/run_all.py              # everything (about 15-30 min on 2 cores)
     python benchmarks/run_all.py --quick      # smaller sizes and studies, no large_swarm run
                                               # and no allocation gap (a few minutes)
     python benchmarks/run_all.py --only planning localization --out /tmp/r.json
+    python benchmarks/run_all.py --out benchmarks/results.json --force   # the committed record
+
+Nothing is written without ``--out``, and an existing file is replaced only with ``--force``
+(``benchmarks/results.json`` is the committed record the README quotes).
 
 Sections (each also runs alone as its own script):
 
@@ -251,8 +255,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=500, help="table1 study runs (2 jobs)")
     parser.add_argument("--speedup-runs", type=int, default=None,
                         help="table1 runs timed with 1 job for the speed-up (default: --runs)")
-    parser.add_argument("--out", type=Path, default=HERE / "results.json")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="write the results (JSON) here; default: print only")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
     args = parser.parse_args(argv)
+    if args.out is not None and args.out.exists() and not args.force:
+        print(f"error: --out {args.out} exists; pass --force to replace it", file=sys.stderr)
+        return 2
     default = [s for s in SECTIONS if not (args.quick and s in QUICK_SKIPS)]
     sections = [s for s in (args.only or default) if s not in args.skip]
     runners: dict[str, Callable[[], dict[str, Any]]] = {
@@ -312,6 +321,9 @@ def main(argv: list[str] | None = None) -> int:
         },
         "results": results,
     }
+    if args.out is None:
+        print("\nresults not written (pass --out FILE to keep them)")
+        return 0
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(clean(doc), indent=1) + "\n")
     print(f"\nwrote {args.out}")
