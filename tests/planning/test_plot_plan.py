@@ -17,7 +17,7 @@ def test_plot_shows_each_tether_and_its_sensors(two_landmark_world, straight_pat
     assert sorted(x for x in labels if x.startswith("S")) == sorted(expected)
     assert {"L0", "L1", "L2"} <= set(labels)
     legend = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert len(legend) == len(plan.tethers)
+    assert len([x for x in legend if " → " in x]) == len(plan.tethers)
     one = plot_plan(plan, tethers=[2])
     assert sorted(t.get_text() for t in one.texts if t.get_text().startswith("S")) == sorted(
         f"S{s + 1}" for s in plan.tethers[2].sensors

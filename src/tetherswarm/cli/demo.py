@@ -67,7 +67,7 @@ def demo(
     with Progress(console=console, transient=True) as progress:
         task = progress.add_task("planning", total=2 + 2 * len(STRATEGIES))
         plan = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
-        written.append(save_plan_figure(plan, out / "plan.png"))
+        written.append(save_plan_figure(plan, out / "plan.png", scenario=setup.name))
         progress.advance(task)
         for name in STRATEGIES:
             progress.update(task, description=f"running {name}")

@@ -75,5 +75,5 @@ def plan(
     if plot is not None:
         from tetherswarm.plotting.plan import save_plan_figure  # the CLI is a leaf
 
-        save_plan_figure(result, plot)
+        save_plan_figure(result, plot, scenario=setup.name)
         console.print(f"wrote {plot}")

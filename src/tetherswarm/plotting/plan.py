@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -16,6 +17,25 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as PolygonPatch
 
 from tetherswarm.planning.types import Plan
+
+
+def configuration_colours(n: int) -> list[Any]:
+    """Return ``n`` distinct colours, one per configuration.
+
+    tab20 without its blues and oranges (the swarm's and the landmarks' colours), strong hues
+    before their tints; for more
+    than 16 configurations, evenly spaced hues of turbo.
+
+    >>> len(set(map(tuple, configuration_colours(30))))
+    30
+    """
+    from matplotlib import colormaps
+
+    order = [*range(4, 20, 2), *range(5, 20, 2)]  # the 8 strong hues first, then their tints
+    tab20 = [colormaps["tab20"](k) for k in order]
+    if n <= len(tab20):
+        return tab20[:n]
+    return [colormaps["turbo"](x) for x in np.linspace(0.05, 0.95, n)]
 
 
 def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | None = None) -> Axes:
@@ -47,7 +67,12 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | No
             linewidth=0.8,
         )
     )
+    labelled: set[bool] = set()
     for obs in world.obstacles:
+        label = None
+        if obs.known not in labelled:
+            labelled.add(obs.known)
+            label = "obstacle (known)" if obs.known else "obstacle (unknown to the planner)"
         ax.add_patch(
             PolygonPatch(
                 np.asarray(obs.vertices),
@@ -56,17 +81,20 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | No
                 edgecolor="0.3",
                 hatch=None if obs.known else "//",
                 linewidth=0.8,
-                label=None,
+                label=label,
             )
         )
-    ax.plot(0.0, 0.0, marker="s", color="black", markersize=9, linestyle="none")
+    ax.plot(0.0, 0.0, marker="s", color="black", markersize=9, linestyle="none",
+            label="L0 (home base)")  # fmt: skip
     ax.annotate("L0", (0.0, 0.0), textcoords="offset points", xytext=(6, -12))
-    for lm in world.landmarks:
-        ax.plot(*lm.p_GL, marker="^", color="tab:red", markersize=10, linestyle="none")
+    for k, lm in enumerate(world.landmarks):
+        ax.plot(*lm.p_GL, marker="^", color="tab:orange", markersize=10, linestyle="none",
+                label="landmarks" if k == 0 else None)  # fmt: skip
         ax.annotate(lm.id, tuple(lm.p_GL), textcoords="offset points", xytext=(6, 6))
     for i, c in enumerate(plan.configurations):
         p = c.p_GR
-        ax.plot(p[:, 0], p[:, 1], ".", color="tab:blue", markersize=4)
+        ax.plot(p[:, 0], p[:, 1], ".", color="tab:blue", markersize=4,
+                label="robots (desired)" if i == 0 else None)  # fmt: skip
         ax.annotate(
             f"C{i}",
             tuple(c.centroid),
@@ -77,10 +105,10 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | No
             color="tab:blue",
         )
     chosen = range(len(plan.tethers)) if tethers is None else tethers
-    colors = tuple(f"C{k}" for k in (2, 1, 4, 5, 6, 8, 9, 3, 7))  # C0 is the swarm's blue
-    for n, t in enumerate(chosen):
+    colour = configuration_colours(max(1, len(plan.configurations) - 1))
+    for t in chosen:
         h = plan.tethers[t]
-        color = colors[n % len(colors)]
+        color = colour[max(0, h.configuration - 1)]  # C_0 has no tether
         style = "--" if h.kind == "intermediate" else "-"
         if len(h.path):
             ax.plot(
@@ -106,19 +134,23 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | No
     ax.set_ylim(ymin, ymax)
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
-    if len(chosen) <= 12:
-        ax.legend(fontsize=7, loc="best")
+    if len(chosen) <= 16:
+        ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     return ax
 
 
-def save_plan_figure(plan: Plan, path: str | os.PathLike[str]) -> Path:
+def save_plan_figure(
+    plan: Plan, path: str | os.PathLike[str], scenario: str | None = None
+) -> Path:
     """Draw :func:`plot_plan` into a PNG (parents created); return the path."""
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig = Figure(figsize=(10, 6))
+    fig = Figure(figsize=(12, 6))
     ax = fig.subplots()
     plot_plan(plan, ax)
-    ax.set_title(f"{len(plan.tethers)} tethers, {plan.params.n_sensors} sensors")
+    prefix = f"{scenario}: " if scenario else ""
+    ax.set_title(f"{prefix}tether plan, {len(plan.tethers)} tethers (dashed: intermediate), "
+                 f"{plan.params.n_sensors} sensors")  # fmt: skip
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     return out

@@ -295,7 +295,7 @@ def plot_a1_landmark(summary: Summary) -> Figure:
 
 def plot_a1_nodes(summary: Summary) -> Figure:
     """Fig. A1(c): tip-sensor error versus number of nodes."""
-    fig, ax = _subplots(figsize=(5.5, 4))
+    fig, ax = _subplots(figsize=(6.5, 4.8))
     for est in summary["settings"]["estimators"]:
         _errorbar(ax, summary, est, "e_l_tip", label=f"{est} estimator",
                   **_EST_STYLE.get(est, {}))
@@ -304,8 +304,10 @@ def plot_a1_nodes(summary: Summary) -> Figure:
         ax.plot(x, m, linestyle=":", label=f"{est}, all trials (broken chains too)", **style)
     x, m, _ = _series(summary, "tether", "connected")
     if x:
-        ax.set_title("chain connected (solid: those trials, dotted: all): " + ", ".join(
-            f"{int(c)}: {v:.0%}" for c, v in zip(x, m, strict=True)), fontsize=6)
+        parts = [f"{int(c)}: {v:.0%}" for c, v in zip(x, m, strict=True)]
+        lines = [", ".join(parts[k:k + 5]) for k in range(0, len(parts), 5)]
+        ax.set_title("chain connected, by number of nodes (solid: those trials, dotted: all)\n"
+                     + "\n".join(lines), fontsize=7)  # fmt: skip
     counts = sorted({r["configuration"] for r in summary["rows"] if r["strategy"] == "crlb"})
     _crlb_line(ax, summary, "crlb", {c: float(c) for c in counts}, color="k", linestyle="--",
                label="Cramér-Rao bound (RMS)")
@@ -315,6 +317,53 @@ def plot_a1_nodes(summary: Summary) -> Figure:
     ax.set_ylim(bottom=0)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
+    _caption(fig, summary)
+    return fig
+
+
+def plot_faults(summary: Summary) -> Figure:
+    """Faults study: success rate per fault kind with and without its remedy, and e_m.
+
+    Left: the fraction of runs that reached the last configuration with every corrected
+    error within the success bound (Wilson 99 % interval). Right: the corrected motion error
+    per configuration.
+    """
+    fig, (left, right) = _subplots(1, 2, figsize=(11, 4.2), width_ratios=(1, 2))
+    kinds: dict[str, None] = {}
+    for r in summary["rows"]:
+        if ":" in r["strategy"]:
+            kinds.setdefault(r["strategy"].split(":", 1)[0])
+    colours = {k: f"C{n}" for n, k in enumerate(kinds)}
+    for n, kind in enumerate(kinds):
+        for v, (variant, fill) in enumerate((("with", "full"), ("without", "none"))):
+            r = _row(summary, f"{kind}:{variant}", "success")
+            if r is None or r["mean"] is None:
+                continue
+            lo, hi = r["ci99"] or (r["mean"], r["mean"])
+            xpos = n + (v - 0.5) * 0.35
+            left.bar(xpos, r["mean"], width=0.33, color=colours[kind],
+                     alpha=1.0 if variant == "with" else 0.35, edgecolor=colours[kind])
+            left.errorbar([xpos], [r["mean"]], yerr=[[r["mean"] - lo], [hi - r["mean"]]],
+                          color="k", capsize=3, linestyle="none")  # fmt: skip
+            x, m, err = _series(summary, f"{kind}:{variant}", "e_m")
+            if x:
+                right.errorbar([c + (v - 0.5) * 0.2 for c in x], m,
+                               yerr=[[e[0] for e in err], [e[1] for e in err]], capsize=3,
+                               marker="o", fillstyle=fill, linestyle="none",
+                               color=colours[kind], label=f"{kind}, {variant} remedy")  # fmt: skip
+    left.set_xticks(range(len(kinds)), [k.replace("_", " ") for k in kinds], fontsize=8)
+    left.set_ylim(0, 1.05)
+    left.set_ylabel("success rate (fraction of runs)")
+    from matplotlib.patches import Patch
+
+    left.legend(handles=[Patch(color="0.3", label="with remedy (left bar)"),
+                         Patch(color="0.3", alpha=0.35, label="without (right bar)")],
+                fontsize=7, loc="lower left")  # fmt: skip
+    left.grid(alpha=0.3, axis="y")
+    right.set_xlabel("configuration")
+    right.set_ylabel("corrected motion error $e_{mi}$ [mm]")
+    right.grid(alpha=0.3)
+    right.legend(fontsize=7, ncol=2)
     _caption(fig, summary)
     return fig
 
@@ -345,6 +394,7 @@ PLOTTERS: dict[str, Callable[[Summary], Figure]] = {
     "a1-length": plot_a1_length,
     "a1-landmark": plot_a1_landmark,
     "a1-nodes": plot_a1_nodes,
+    "faults": plot_faults,
 }
 
 
