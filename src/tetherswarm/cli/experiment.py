@@ -76,8 +76,8 @@ def experiment(
     name: Annotated[
         str,
         typer.Argument(
-            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, calibrate, "
-            "or a study another module registered."
+            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, faults, "
+            "calibrate, or a study another module registered."
         ),
     ],
     runs: Annotated[int | None, typer.Option(help="Trials (default: the paper's).")] = None,

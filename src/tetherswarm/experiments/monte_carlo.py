@@ -243,6 +243,10 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
 
 
 # --- trials ----------------------------------------------------------------------------------
+#: Modules of the built-in studies (``studies`` registers the paper's, ``faults`` its own).
+BUILTIN_STUDY_MODULES = ("tetherswarm.experiments.studies", "tetherswarm.experiments.faults")
+
+
 def get_study(name: str, module: str | None = None) -> Study:
     """Return the registered study ``name`` (importing ``module``, which registers it).
 
@@ -262,8 +266,13 @@ def get_study(name: str, module: str | None = None) -> Study:
     try:
         return registry[name]
     except KeyError:
+        for module_name in BUILTIN_STUDY_MODULES:  # list the studies of every built-in module
+            importlib.import_module(module_name)
         known = ", ".join(sorted(registry))
-        raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
+        raise TetherswarmError(
+            f"unknown experiment {name!r}; known: {known}, and calibrate (the motion-noise "
+            "calibration)"
+        ) from None
 
 
 def run_trial(

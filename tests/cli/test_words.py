@@ -1,0 +1,19 @@
+"""What the CLI says lists everything there is."""
+
+from __future__ import annotations
+
+from tetherswarm.cli import main
+
+
+def test_unknown_study_message_lists_every_study_and_calibrate(capsys) -> None:
+    assert main(["experiment", "nosuch"]) == 2
+    err = capsys.readouterr().err
+    for name in ("fig8", "fig11", "fig16", "table1", "a1-length", "a1-landmark", "a1-nodes",
+                 "faults", "calibrate"):  # fmt: skip
+        assert name in err, name
+
+
+def test_experiment_help_names_faults_and_calibrate(capsys) -> None:
+    assert main(["experiment", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "faults" in text and "calibrate" in text
