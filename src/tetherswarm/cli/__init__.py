@@ -63,8 +63,22 @@ def fail(message: str) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+#: Commands that take long enough to announce themselves before the (seconds of) imports.
+LONG_COMMANDS = ("run", "demo", "plot", "experiment")
+
+
+def _announce(argv: list[str]) -> None:
+    """Print ``COMMAND: starting`` on stderr at once for a long command (not --quiet/--json)."""
+    words = [a for a in argv if not a.startswith("-")]
+    if words and words[0] in LONG_COMMANDS and not {"--quiet", "-q", "--json", "--help"} & set(
+        argv
+    ):
+        print(f"{words[0]}: starting", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tetherswarm`` script."""
+    _announce(sys.argv[1:] if argv is None else list(argv))
     _register()
     try:
         # Without standalone mode click returns (not raises) the code of a ``typer.Exit``.

@@ -40,7 +40,8 @@ class Status:
 
             self._live = Console(stderr=True).status(self.label)
             self._live.__enter__()
-        self.update("starting")
+        # "LABEL: starting" was printed by tetherswarm.cli.main before the imports.
+        self._last = f"{self.label}: starting"
         return self
 
     def __exit__(
