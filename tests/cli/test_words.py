@@ -17,3 +17,14 @@ def test_experiment_help_names_faults_and_calibrate(capsys) -> None:
     assert main(["experiment", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "faults" in text and "calibrate" in text
+
+
+def test_shell_completion_script_is_available(capsys) -> None:
+    import pytest
+
+    with pytest.raises(SystemExit) as done:  # typer's completion option exits by itself
+        main(["--show-completion", "bash"])
+    assert done.value.code in (0, None)
+    out = capsys.readouterr().out
+    assert "_TETHERSWARM_COMPLETE=complete_bash" in out
+    assert "complete -o default -F _tetherswarm_completion tetherswarm" in out

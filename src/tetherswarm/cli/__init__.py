@@ -82,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
     _register()
     try:
         # Without standalone mode click returns (not raises) the code of a ``typer.Exit``.
-        result = app(args=argv, standalone_mode=False)
+        result = app(args=argv, prog_name="tetherswarm", standalone_mode=False)
     except TetherswarmError as exc:
         typer.echo(f"error: {exc}", err=True)
         return 2
