@@ -18,6 +18,7 @@ from rich.console import Console
 from rich.table import Table
 
 from tetherswarm.cli import app, fail
+from tetherswarm.cli.checks import MAX_SEED, check_output_dir
 from tetherswarm.cli.progress import Status
 from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
@@ -232,7 +233,8 @@ def run(
         typer.Option("--estimator", help="Localization method (default: the scenario's)."),
     ] = None,
     seed: Annotated[
-        int | None, typer.Option("--seed", help="Noise seed (default: the scenario's).")
+        int | None,
+        typer.Option("--seed", min=0, max=MAX_SEED, help="Noise seed (default: the scenario's)."),
     ] = None,
     out: Annotated[
         Path | None,
@@ -275,6 +277,10 @@ def run(
         bool,
         typer.Option("--json", help="Print a machine-readable summary on stdout (no tables)."),
     ] = False,
+    dry_run: Annotated[
+        bool,
+        typer.Option("--dry-run", help="Check the scenario and every option, then stop."),
+    ] = False,
 ) -> None:
     """Run one strategy on a scenario and score it against the simulator's truth.
 
@@ -282,9 +288,15 @@ def run(
     final.png, errors.png and, with --animate, run.gif. A run that cannot continue writes
     everything done up to then, then exits with status 2.
     """
-    with Status("run", enabled=not (quiet or as_json)) as status:
+    if out is not None:
+        check_output_dir(out)
+    with Status("run", enabled=not (quiet or as_json or dry_run)) as status:
         status.update("loading the scenario")
         sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
+        if backend is Backend.irsim:
+            from tetherswarm.adapters.irsim import import_irsim
+
+            import_irsim()  # a missing extra is reported before the run, not after planning
         setup = sc.setup()
         status.n = len(setup.configurations) - 1
         plan = plan_text = None
@@ -302,7 +314,11 @@ def run(
             out = default_out(setup.name, strategy.value, resolved_estimator, backend.value,
                               resolved_seed, list(overrides or ()), replan=replan,
                               plan_text=plan_text)  # fmt: skip
+        check_output_dir(out)
         refuse_overwrite(out, force)
+        if dry_run:
+            typer.echo(f"dry run: {sc.source} is valid and every option checked; nothing run")
+            return
         stopped: RunAborted | None = None
         try:
             result = run_scenario(
