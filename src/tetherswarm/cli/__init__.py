@@ -1,4 +1,4 @@
-"""Command-line interface: ``tetherswarm validate | plan | run | demo | experiment | export``.
+"""Command-line interface: ``tetherswarm demo | validate | plan | run | plot | experiment | ...``.
 
 Each command lives in its own module of this package and registers itself on :data:`app`.
 Errors the user can fix (:class:`~tetherswarm.errors.TetherswarmError`, and the operating
@@ -15,7 +15,7 @@ import signal
 import sys
 import threading
 from types import FrameType
-from typing import Any
+from typing import Annotated, Any
 
 import typer
 
@@ -29,18 +29,35 @@ app = typer.Typer(
     name="tetherswarm",
     help="Closed-loop motion control of robotic swarms with tethers of mobile sensors.",
     no_args_is_help=True,
-    add_completion=False,
+    add_completion=True,
     pretty_exceptions_enable=False,
     epilog=EXIT_HELP,
 )
 
+def _version(value: bool) -> None:
+    if value:
+        from tetherswarm import __version__
+
+        typer.echo(f"tetherswarm {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root() -> None:
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
     """Closed-loop motion control of robotic swarms with tethers of mobile sensors."""
 
 
 #: Command modules, in the order their commands are listed in ``--help``.
-COMMAND_MODULES = ("demo", "validate", "plan", "run", "experiment", "export")
+COMMAND_MODULES = (
+    "demo", "validate", "plan", "run", "plot", "experiment", "export", "export_plan", "schema"
+)
 
 
 def _register() -> None:
@@ -91,8 +108,22 @@ def fail(message: str) -> typer.Exit:
     return typer.Exit(code=2)
 
 
+#: Commands that take long enough to announce themselves before the (seconds of) imports.
+LONG_COMMANDS = ("run", "demo", "plot", "experiment")
+
+
+def _announce(argv: list[str]) -> None:
+    """Print ``COMMAND: starting`` on stderr at once for a long command (not --quiet/--json)."""
+    words = [a for a in argv if not a.startswith("-")]
+    if words and words[0] in LONG_COMMANDS and not {"--quiet", "-q", "--json", "--help"} & set(
+        argv
+    ):
+        print(f"{words[0]}: starting", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``tetherswarm`` script."""
+    _announce(sys.argv[1:] if argv is None else list(argv))
     handled = (signal.SIGINT, signal.SIGTERM)
     previous: dict[int, Any] = {}
     if threading.current_thread() is threading.main_thread():
@@ -101,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         _register()
         # Without standalone mode click returns (not raises) the code of a ``typer.Exit``.
-        result = app(args=argv, standalone_mode=False)
+        result = app(args=argv, prog_name="tetherswarm", standalone_mode=False)
     except TetherswarmError as exc:
         if _received:  # a store or pool reporting the interrupt in its own words
             return _interrupted(_received[0])

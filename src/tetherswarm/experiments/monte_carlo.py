@@ -34,11 +34,8 @@ from typing import Any
 import numpy as np
 
 from tetherswarm.errors import TetherswarmError
-from tetherswarm.estimation.metrics import mean_ci
+from tetherswarm.experiments.statistics import CONFIDENCE, METHODS, metric_interval, metric_range
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
-
-#: Confidence level of every interval the studies report (the paper's 99 %).
-CONFIDENCE = 0.99
 
 #: Pending trials up to which a study runs in-process when ``--jobs`` is not given: starting
 #: workers (each importing numpy, scipy and the package) costs more than it saves.
@@ -134,7 +131,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     """Aggregate stored rows over trials: one summary row per strategy, configuration, metric.
 
     Rows appear in the order their (strategy, configuration, metric) first appears in the
-    trial-ordered stream; undefined values (None) are left out of ``n``.
+    trial-ordered stream; undefined values (None) are left out of ``n``. Each row's interval
+    respects its metric's range (:func:`~tetherswarm.experiments.statistics.metric_interval`):
+    Wilson for fractions, Student t on the log scale for non-negative metrics; ``interval``
+    names the method.
     """
     groups: dict[tuple[str, int | None, str], list[float]] = {}
     for r in rows:
@@ -145,11 +145,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     out = []
     for (strategy, configuration, metric), values in groups.items():
         if values:
-            mean, std_, lo, hi = mean_ci(values, level)
-            # One trial has no spread: no standard deviation, no interval (None in JSON).
-            std, ci = (std_, [lo, hi]) if len(values) >= 2 else (None, None)
+            mean, std, lo, hi, method = metric_interval(values, metric, level)
+            ci = None if lo is None else [lo, hi]
         else:
-            mean, std, ci = None, None, None
+            mean, std, ci, method = None, None, None, METHODS[metric_range(metric)]
         out.append(
             {
                 "strategy": strategy,
@@ -158,10 +157,28 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
                 "mean": mean,
                 "std": std,
                 "ci99": ci,
+                "interval": method,
                 "n": len(values),
             }
         )
     return out
+
+
+def find_rows(
+    summary_rows: Sequence[Mapping[str, Any]],
+    *,
+    strategy: str | None = None,
+    metric: str | None = None,
+    configuration: int | str | None = "any",
+) -> list[Mapping[str, Any]]:
+    """Summary rows matching the given strategy, metric and configuration (``"any"``)."""
+    return [
+        r
+        for r in summary_rows
+        if (strategy is None or r["strategy"] == strategy)
+        and (metric is None or r["metric"] == metric)
+        and (configuration == "any" or r["configuration"] == configuration)
+    ]
 
 
 # --- executors -------------------------------------------------------------------------------
@@ -295,6 +312,10 @@ def open_executor(
 
 
 # --- trials ----------------------------------------------------------------------------------
+#: Modules of the built-in studies (``studies`` registers the paper's, ``faults`` its own).
+BUILTIN_STUDY_MODULES = ("tetherswarm.experiments.studies", "tetherswarm.experiments.faults")
+
+
 def get_study(name: str, module: str | None = None) -> Study:
     """Return the registered study ``name`` (importing ``module``, which registers it).
 
@@ -314,8 +335,13 @@ def get_study(name: str, module: str | None = None) -> Study:
     try:
         return registry[name]
     except KeyError:
+        for module_name in BUILTIN_STUDY_MODULES:  # list the studies of every built-in module
+            importlib.import_module(module_name)
         known = ", ".join(sorted(registry))
-        raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
+        raise TetherswarmError(
+            f"unknown experiment {name!r}; known: {known}, and calibrate (the motion-noise "
+            "calibration)"
+        ) from None
 
 
 def run_trial(
@@ -387,10 +413,32 @@ class StudyRun:
         return self.computed / self.seconds if self.computed and self.seconds > 0 else 0.0
 
 
-def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> dict[str, Any]:
+#: Identifies the format of ``summary.json`` and its version (1: no ``format`` key, Student-t
+#: intervals for every metric, no ``versions``).
+SUMMARY_FORMAT = "tetherswarm.summary/2"
+
+
+def software_versions(code: str = "") -> dict[str, str]:
+    """Versions of what computed a summary: tetherswarm (``code``), Python, numpy, scipy."""
+    import platform
+
+    import scipy
+
+    return {
+        "tetherswarm": code or code_version(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+def build_summary(
+    study: Study, prepared: Prepared, rows: list[StoredRow], code: str = ""
+) -> dict[str, Any]:
     """Build the ``summary.json`` content of a study from its stored rows."""
     summary_rows = summarize(rows)
     summary: dict[str, Any] = {
+        "format": SUMMARY_FORMAT,
         "experiment": study.name,
         "title": study.title,
         "runs": prepared.runs,
@@ -398,6 +446,7 @@ def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> di
         "trials": len({r.trial for r in rows}),
         **{k: prepared.identity[k] for k in ("scenario", "scenario_hash", "settings")},
         "confidence": CONFIDENCE,
+        "versions": software_versions(code),
         "rows": summary_rows,
     }
     if study.extras is not None:
@@ -532,7 +581,7 @@ def run_study(
                             ) from exc
                         top_up()
         rows = list(db.rows(prepared.runs))
-        summary = build_summary(study, prepared, rows)
+        summary = build_summary(study, prepared, rows, code)
         path = db.path
     return StudyRun(
         summary=summary,
