@@ -113,11 +113,13 @@ LONG_COMMANDS = ("run", "demo", "plot", "experiment")
 
 
 def _announce(argv: list[str]) -> None:
-    """Print ``COMMAND: starting`` on stderr at once for a long command (not --quiet/--json)."""
+    """Print ``COMMAND: starting`` on stderr at once for a long command.
+
+    Not with --quiet, --json, --no-progress or --help: those ask for no progress output.
+    """
     words = [a for a in argv if not a.startswith("-")]
-    if words and words[0] in LONG_COMMANDS and not {"--quiet", "-q", "--json", "--help"} & set(
-        argv
-    ):
+    quiet = {"--quiet", "-q", "--json", "--no-progress", "--help"}
+    if words and words[0] in LONG_COMMANDS and not quiet & set(argv):
         print(f"{words[0]}: starting", file=sys.stderr, flush=True)
 
 
