@@ -1,9 +1,9 @@
 """The import graph of the package against its intended layers (docs/ARCHITECTURE.md).
 
 Every import of a ``tetherswarm`` module, at module level or inside a function, must go to
-the same package or to a lower layer; the leaves (cli, plotting, adapters) may be imported
-only lazily, inside functions. The graph of modules, without imports for type checking only,
-has no cycle. Checked by parsing the sources, so a new upward import fails here.
+the same package or to a lower layer; the leaves (cli, plotting, adapters, export) may be
+imported only lazily, inside functions. The graph of modules, without imports for type
+checking only, has no cycle. Checked by parsing the sources, so a new upward import fails.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         "control",
         "simulation",
         "experiments",
-        "cli plotting adapters",
+        "cli plotting adapters export",
         "__main__",
     )
 )
