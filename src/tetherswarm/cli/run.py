@@ -31,6 +31,7 @@ class Strategy(StrEnum):
     tether = "tether"
     open_loop = "open-loop"
     static = "static"
+    inchworm = "inchworm"
 
 
 class Estimator(StrEnum):

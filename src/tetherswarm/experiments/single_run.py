@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
+from tetherswarm.control.inchworm import InchwormParams, run_inchworm
 from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
@@ -41,7 +42,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-STRATEGIES = ("tether", "open-loop", "static")
+STRATEGIES = ("tether", "open-loop", "static", "inchworm")
 BACKENDS = ("sim", "irsim")
 
 
@@ -150,7 +151,7 @@ class RunResult:
     Parameters
     ----------
     scenario : str
-    strategy : {"tether", "open-loop", "static"}
+    strategy : {"tether", "open-loop", "static", "inchworm"}
     seed : int or None
         Seed the simulator's stream came from (None: the caller gave a generator).
     estimator : str or None
@@ -313,13 +314,14 @@ def run_scenario(
     plan: Plan | None = None,
     replanning: bool = True,
     replan_params: ReplanParams | None = None,
+    inchworm: InchwormParams | None = None,
 ) -> RunResult:
     """Run one strategy on ``setup`` and score it against the truth.
 
     Parameters
     ----------
     setup : Setup
-    strategy : {"tether", "open-loop", "static"}
+    strategy : {"tether", "open-loop", "static", "inchworm"}
     estimator : {"paper", "joint"}, optional
         Overrides the set-up's localization method.
     seed : int, optional
@@ -337,6 +339,9 @@ def run_scenario(
         on revealed obstacles, lost sensors and failed connectivity switches (tether
         strategy). False: the events are only recorded (the baseline of the ``faults`` study).
     replan_params : ReplanParams, optional
+    inchworm : InchwormParams, optional
+        Settings of the ``"inchworm"`` strategy (default :class:`InchwormParams`); it runs
+        with the robots only (no mobile sensors) and never uses the home base or landmarks.
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
     random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
@@ -378,6 +383,8 @@ def run_scenario(
     if strategy == "static":
         n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
         roster = Roster(setup.roster.n_robots, n_drops)
+    elif strategy == "inchworm":
+        roster = Roster(setup.roster.n_robots, 0)
     X0 = initial_poses(configurations[0], roster)
     sim: Any
     if backend == "irsim":
@@ -451,6 +458,10 @@ def run_scenario(
             log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
     elif strategy == "open-loop":
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
+    elif strategy == "inchworm":
+        log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
+                           sensing=setup.sensing, params=controller, inchworm=inchworm,
+                           on_checkpoint=on_checkpoint)  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
                          sensing=setup.sensing, planner=setup.planner, params=controller,
