@@ -89,6 +89,9 @@ class InchwormParams:
     max_combinations : int
         ``optimal`` enumerates every admissible anchor set when there are at most this many,
         and otherwise adds movers greedily.
+    cycle : bool
+        ``optimal``: score a choice over the two-phase cycle it commits to (the anchors move
+        next, anchored by the movers), not over its own phase only (:func:`selection_cost`).
     face_first : bool
         Movers of the approach that must turn more than ``PRE_TURN_MIN`` turn in place and are
         re-localized before they drive, as the tether strategy's robots do in their initial
@@ -104,6 +107,7 @@ class InchwormParams:
     max_corrections: int = 5
     max_combinations: int = 5000
     face_first: bool = True
+    cycle: bool = True
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTIONS:
@@ -160,24 +164,24 @@ def reach_limit(
 ) -> tuple[FloatArray, BoolArray]:  # fmt: skip
     """Farthest point of each move that ends within ``radius`` of each candidate anchor.
 
-    For mover ``i`` moving from ``p_start[i]`` along the unit ``direction[i]`` for at most
-    ``step[i]`` and anchor ``j`` at ``p_anchor[j]``, returns ``s[i, j]``, the largest
-    ``s in [0, step[i]]`` with ``|p_start[i] + s direction[i] - p_anchor[j]| <= radius``, and
-    whether one exists (``ok[i, j]``).
+    For mover ``i`` moving from ``p_start[..., i, :]`` along the unit ``direction[..., i, :]``
+    for at most ``step[..., i]`` and anchor ``j`` at ``p_anchor[..., j, :]``, returns
+    ``s[..., i, j]``, the largest ``s in [0, step_i]`` with ``|p_start_i + s direction_i -
+    p_anchor_j| <= radius``, and whether one exists (``ok[..., i, j]``).
 
     >>> s, ok = reach_limit(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([100.0]),
     ...                     np.array([[0.0, 0.0], [500.0, 0.0]]), 60.0)
     >>> s.round(6).tolist(), ok.tolist()
     ([[60.0, 0.0]], [[True, False]])
     """
-    w = p_start[:, None, :] - p_anchor[None, :, :]  # (m, a, 2)
-    b = np.einsum("mak,mk->ma", w, direction)
-    c = np.einsum("mak,mak->ma", w, w) - radius**2
+    w = p_start[..., :, None, :] - p_anchor[..., None, :, :]  # (..., m, a, 2)
+    b = np.einsum("...mak,...mk->...ma", w, direction)
+    c = np.einsum("...mak,...mak->...ma", w, w) - radius**2
     disc = b**2 - c
     root = np.sqrt(np.maximum(disc, 0.0))
     lo, hi = -b - root, -b + root
-    ok = (disc >= 0.0) & (hi >= 0.0) & (lo <= step[:, None])
-    s = np.where(ok, np.minimum(hi, step[:, None]), 0.0)
+    ok = (disc >= 0.0) & (hi >= 0.0) & (lo <= step[..., :, None])
+    s = np.where(ok, np.minimum(hi, step[..., :, None]), 0.0)
     return np.maximum(s, 0.0), ok
 
 
@@ -188,7 +192,8 @@ class PhasePlan:
     ``p_GR (n, 2)``, ``P_pos (n, 2, 2)``, ``var_theta (n,)``, ``theta (n,)``: believed
     positions, position covariances, heading variances and headings of the ``n`` robots;
     ``direction (n, 2)`` unit vectors toward each robot's goal and ``step (n,)`` the move it
-    would make (0 for robots that need not move).
+    would make (0 for robots that need not move). Every field may carry a leading axis of
+    ``c`` candidates.
     """
 
     p_GR: FloatArray
@@ -197,6 +202,14 @@ class PhasePlan:
     theta: FloatArray
     direction: FloatArray
     step: FloatArray
+
+    def broadcast(self, c: int) -> PhasePlan:
+        """Return the plan with a leading axis of ``c`` candidates (a view if it has none)."""
+        def b(a: FloatArray, nd: int) -> FloatArray:
+            return a if a.ndim == nd + 1 else np.broadcast_to(a, (c, *a.shape))
+
+        return PhasePlan(b(self.p_GR, 2), b(self.P_pos, 3), b(self.var_theta, 1),
+                         b(self.theta, 1), b(self.direction, 2), b(self.step, 1))  # fmt: skip
 
 
 def planned_moves(plan: PhasePlan, movers: BoolArray, radius: float) -> FloatArray:
@@ -207,12 +220,60 @@ def planned_moves(plan: PhasePlan, movers: BoolArray, radius: float) -> FloatArr
     is still within ``radius`` of one; with no anchor within ``radius`` anywhere along its
     move it drives the whole step. Anchors: 0.
     """
-    s_ij, ok = reach_limit(plan.p_GR, plan.direction, plan.step, plan.p_GR, radius)
-    anchors = ~movers  # (c, n)
-    valid = ok[None, :, :] & anchors[:, None, :]  # (c, mover i, anchor j)
-    best = np.where(valid, s_ij[None], -1.0).max(axis=2)
-    s = np.where(best >= 0.0, best, plan.step[None, :])
+    movers = np.atleast_2d(np.asarray(movers, dtype=bool))
+    pl = plan.broadcast(len(movers))
+    s_ij, ok = reach_limit(pl.p_GR, pl.direction, pl.step, pl.p_GR, radius)
+    valid = ok & ~movers[:, None, :]  # (c, mover i, anchor j)
+    best = np.where(valid, s_ij, -1.0).max(axis=2)
+    s = np.where(best >= 0.0, best, pl.step)
     return np.where(movers, s, 0.0)
+
+
+def _bounds(
+    plan: PhasePlan, movers: BoolArray, motion: MotionModel, sensing: SensingModel,
+    radius: float, region_los: Callable[[FloatArray, FloatArray], BoolArray] | None,
+    prior_floor: float,
+) -> tuple[FloatArray, FloatArray]:  # fmt: skip
+    """Planned move lengths ``(c, n)`` and the movers' position bounds ``C_i (c, n, 2, 2)``."""
+    c, n = movers.shape
+    pl = plan.broadcast(c)
+    s = planned_moves(pl, movers, radius)  # (c, n)
+    u = pl.direction
+    q = pl.p_GR + s[..., None] * u  # (c, n, 2)
+    # Dead-reckoned covariance of every robot at its planned end.
+    h = np.arctan2(u[..., 1], u[..., 0])
+    turn = wrap_angle(h - pl.theta).reshape(-1)
+    Q = motion.covariance(turn, s.reshape(-1))[:, :2, :2].reshape(c, n, 2, 2)
+    R = np.stack([np.stack([np.cos(h), -np.sin(h)], -1), np.stack([np.sin(h), np.cos(h)], -1)],
+                 axis=-2)  # (c, n, 2, 2)  # fmt: skip
+    perp = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    P = (
+        pl.P_pos
+        + np.einsum("cnab,cnbd,cned->cnae", R, Q, R)
+        + (s**2 * pl.var_theta)[..., None, None] * (perp[..., :, None] * perp[..., None, :])
+        + prior_floor**2 * np.eye(2)
+    )
+    info = np.linalg.inv(P)  # (c, n, 2, 2)
+    # Readings of the anchors at the planned ends.
+    diff = q[:, :, None, :] - pl.p_GR[:, None, :, :]  # (c, i, j, 2)
+    r = np.hypot(diff[..., 0], diff[..., 1])
+    reads = movers[:, :, None] & ~movers[:, None, :] & (r <= radius)
+    if region_los is not None and reads.any():
+        ci, ii, jj = np.nonzero(reads)
+        reads[ci, ii, jj] = region_los(q[ci, ii], pl.p_GR[ci, jj])
+    e = diff / np.maximum(r, MIN_MOVE)[..., None]
+    v = np.stack([-e[..., 1], e[..., 0]], axis=-1)
+    Pj = pl.P_pos  # (c, j, 2, 2): the anchors' own position covariances
+    var_along = 0.5 * sensing.sigma_distance**2 + np.einsum("cija,cjab,cijb->cij", e, Pj, e)
+    var_cross = r**2 * (sensing.sigma_bearing**2 + pl.var_theta[:, None, :]) + np.einsum(
+        "cija,cjab,cijb->cij", v, Pj, v
+    )
+    w_a = np.where(reads, 1.0 / var_along, 0.0)
+    w_c = np.where(reads, 1.0 / np.maximum(var_cross, 1e-12), 0.0)
+    info = info + np.einsum("cij,cija,cijb->ciab", w_a, e, e) + np.einsum(
+        "cij,cija,cijb->ciab", w_c, v, v
+    )
+    return s, np.linalg.inv(info)
 
 
 def selection_cost(
@@ -224,6 +285,7 @@ def selection_cost(
     radius: float,
     region_los: Callable[[FloatArray, FloatArray], BoolArray] | None = None,
     prior_floor: float = 0.5,
+    cycle: bool = False,
 ) -> FloatArray:
     """Return the ``optimal`` rule's criterion for ``c`` candidate phases, ``movers (c, n)``.
 
@@ -240,50 +302,30 @@ def selection_cost(
     variance the phase leaves on its movers per millimetre they advance (infinite for a phase
     that makes no progress).
 
+    ``cycle``: the cost of the two-phase cycle the choice commits to: after the movers, the
+    robots that were anchors and still have to move do, anchored by the movers at their
+    planned ends with covariances ``C_i``; sums of variance and of progress over both.
+
     Returns
     -------
     (c,) ndarray
     """
     movers = np.atleast_2d(np.asarray(movers, dtype=bool))
-    c, n = movers.shape
-    s = planned_moves(plan, movers, radius)  # (c, n)
-    q = plan.p_GR[None] + s[:, :, None] * plan.direction[None]  # (c, n, 2)
-    # Dead-reckoned covariance of every robot at its planned end.
-    h = np.arctan2(plan.direction[:, 1], plan.direction[:, 0])
-    turn = np.broadcast_to(wrap_angle(h - plan.theta), (c, n)).reshape(-1)
-    Q = motion.covariance(turn, s.reshape(-1))[:, :2, :2].reshape(c, n, 2, 2)
-    R = np.stack([np.stack([np.cos(h), -np.sin(h)], -1), np.stack([np.sin(h), np.cos(h)], -1)],
-                 axis=-2)  # (n, 2, 2)  # fmt: skip
-    perp = np.stack([-plan.direction[:, 1], plan.direction[:, 0]], axis=1)
-    P = (
-        plan.P_pos[None]
-        + np.einsum("nab,cnbd,ned->cnae", R, Q, R)
-        + (s**2 * plan.var_theta[None])[:, :, None, None] * (perp[:, :, None] * perp[:, None, :])
-        + prior_floor**2 * np.eye(2)
-    )
-    info = np.linalg.inv(P)  # (c, n, 2, 2)
-    # Readings of the anchors at the planned ends.
-    diff = q[:, :, None, :] - plan.p_GR[None, None, :, :]  # (c, i, j, 2)
-    r = np.hypot(diff[..., 0], diff[..., 1])
-    reads = movers[:, :, None] & ~movers[:, None, :] & (r <= radius)
-    if region_los is not None and reads.any():
-        ci, ii, jj = np.nonzero(reads)
-        reads[ci, ii, jj] = region_los(q[ci, ii], plan.p_GR[jj])
-    e = diff / np.maximum(r, MIN_MOVE)[..., None]
-    v = np.stack([-e[..., 1], e[..., 0]], axis=-1)
-    Pj = plan.P_pos  # (j, 2, 2): the anchors' own position covariances
-    var_along = 0.5 * sensing.sigma_distance**2 + np.einsum("cija,jab,cijb->cij", e, Pj, e)
-    var_cross = r**2 * (sensing.sigma_bearing**2 + plan.var_theta[None, None]) + np.einsum(
-        "cija,jab,cijb->cij", v, Pj, v
-    )
-    w_a = np.where(reads, 1.0 / var_along, 0.0)
-    w_c = np.where(reads, 1.0 / np.maximum(var_cross, 1e-12), 0.0)
-    info = info + np.einsum("cij,cija,cijb->ciab", w_a, e, e) + np.einsum(
-        "cij,cija,cijb->ciab", w_c, v, v
-    )
-    trace = np.trace(np.linalg.inv(info), axis1=-2, axis2=-1)  # (c, n)
-    variance = np.where(movers, trace, 0.0).sum(axis=1)
+    c = len(movers)
+    args = (motion, sensing, radius, region_los, prior_floor)
+    s, C = _bounds(plan, movers, *args)
+    variance = np.where(movers, np.trace(C, axis1=-2, axis2=-1), 0.0).sum(axis=1)
     progress = s.sum(axis=1)
+    if cycle:
+        pl = plan.broadcast(c)
+        second = ~movers & (pl.step > MIN_MOVE)
+        if second.any():
+            after = PhasePlan(pl.p_GR + s[..., None] * pl.direction,
+                              np.where(movers[..., None, None], C, pl.P_pos), pl.var_theta,
+                              pl.theta, pl.direction, np.where(second, pl.step, 0.0))  # fmt: skip
+            s2, C2 = _bounds(after, second, *args)
+            variance = variance + np.where(second, np.trace(C2, axis1=-2, axis2=-1), 0.0).sum(1)
+            progress = progress + s2.sum(axis=1)
     return np.where(progress > MIN_MOVE, variance / np.maximum(progress, MIN_MOVE), np.inf)
 
 
@@ -369,7 +411,8 @@ def _choose_movers(
 
     def cost(masks: BoolArray) -> FloatArray:
         return selection_cost(plan, masks, motion=team.motion, sensing=team.sensing,
-                              radius=radius, region_los=los, prior_floor=floor)  # fmt: skip
+                              radius=radius, region_los=los, prior_floor=floor,
+                              cycle=iw.cycle)  # fmt: skip
 
     if _n_choose(len(free), extra) <= iw.max_combinations:
         combos = list(itertools.combinations(free.tolist(), extra))

@@ -15,6 +15,9 @@ Studies (paper section, figure):
   sensors, and the sensors each used.
 - ``table1`` (VI.B, Table I, eqs. 19-20): ``p_m`` of the tether strategy (both estimators)
   and of the open-loop baseline over random PTP paths.
+- ``inchworm`` (issue 21): the anchor-based strategy (both selection rules) beside open loop
+  and the tether strategy on the same paths: ``p_m`` up to each configuration, the error's
+  growth with distance travelled, and paired comparisons.
 - ``a1-length``, ``a1-landmark``, ``a1-nodes`` (Appendix A, Fig. A1 a-c): straight tethers
   localized by both estimators, beside the Cramér-Rao bound; fitted ``delta`` rates.
 """
@@ -24,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -215,6 +218,9 @@ def trial_fig11(index: int, ss: np.random.SeedSequence, settings: Mapping[str, A
     for est in settings["estimators"]:
         label = _label("tether", est, settings["estimators"])
         rows += _config_rows(label, _run(setup, "tether", noise, estimator=est), tether=True)
+    for est in settings["estimators"]:  # the anchor-based baseline (issue 21), rows added last
+        label = _label("inchworm", est, settings["estimators"])
+        rows += _config_rows(label, _run(setup, "inchworm", noise, estimator=est), tether=True)
     return rows
 
 
@@ -236,6 +242,9 @@ def trial_table1(index: int, ss: np.random.SeedSequence, settings: Mapping[str, 
     for est in settings["estimators"]:
         label = f"tether:{est}"
         rows += _config_rows(label, _run(setup, "tether", noise, estimator=est), tether=True)
+    for est in settings["estimators"]:  # the anchor-based baseline (issue 21), rows added last
+        label = f"inchworm:{est}"
+        rows += _config_rows(label, _run(setup, "inchworm", noise, estimator=est), tether=True)
     return rows
 
 
@@ -257,9 +266,11 @@ def _extras_table1(
                 "std": r["std"],
                 "ci99": r["ci99"],
                 "n": r["n"],
-                "paper": PAPER_TABLE1["open_loop" if r["strategy"] == "open_loop" else
-                                     "closed_loop"],
             }
+            if not r["strategy"].startswith("inchworm"):  # the paper's Table I has no such row
+                table[r["strategy"]]["paper"] = PAPER_TABLE1[
+                    "open_loop" if r["strategy"] == "open_loop" else "closed_loop"
+                ]
     for r in summary_rows:
         if r["configuration"] is None and r["strategy"] in table:
             if r["metric"] == "tether_connected":
@@ -278,7 +289,44 @@ def _extras_table1(
             mean = float(np.mean([a for a, _ in pairs]))
             var = float(np.mean([b for _, b in pairs])) - mean**2
             entry["per_robot"] = {"mean": mean, "std": float(np.sqrt(max(var, 0.0) * n / (n - 1)))}
-    return {"table1": table}
+    compared = [(f"inchworm:{e}", f"tether:{e}") for e in prepared.settings["estimators"]]
+    compared += [(f"inchworm:{e}", "open_loop") for e in prepared.settings["estimators"]]
+    return {"table1": table, "paired": [paired_difference(stored, a, b) for a, b in compared
+                                        if a in table and b in table]}
+
+
+def paired_difference(
+    stored: list[StoredRow], a: str, b: str, metric: str = "p_m", level: float = 0.99
+) -> dict[str, Any]:
+    """Paired comparison of a per-run metric of strategies ``a`` and ``b`` on the same trials.
+
+    Every trial runs both strategies on the same path with the same noise seed, so the
+    differences ``a - b`` per trial are the paired sample: their mean, the Student-t
+    ``level`` interval of it, the two-sided paired t-test p-value, and the fraction of
+    trials in which ``a`` was lower.
+    """
+    from scipy.stats import t as student_t
+
+    from tetherswarm.experiments.monte_carlo import mean_ci
+
+    def per_trial(strategy: str) -> dict[int, float]:
+        return {r.trial: float(v) for r in stored
+                if r.strategy == strategy and r.configuration is None
+                and (v := r.metrics.get(metric)) is not None}  # fmt: skip
+
+    va, vb = per_trial(a), per_trial(b)
+    trials = sorted(set(va) & set(vb))
+    out: dict[str, Any] = {"a": a, "b": b, "metric": metric, "n": len(trials), "level": level}
+    if len(trials) < 2:
+        return out
+    d = np.array([va[k] - vb[k] for k in trials])
+    mean, std, lo, hi = mean_ci(d, level)
+    out.update(mean_difference=mean, std=std, ci=[lo, hi],
+               a_lower_fraction=float(np.mean(d < 0.0)))  # fmt: skip
+    if std is not None and std > 0.0:
+        t_stat = mean / (std / np.sqrt(len(d)))
+        out["p_value"] = float(2.0 * student_t.sf(abs(t_stat), len(d) - 1))
+    return out
 
 
 def _extras_per_configuration(
@@ -326,6 +374,90 @@ register(
         trial=trial_table1,
         prepare=_prepare_scenario("table1", ESTIMATORS),
         extras=_extras_table1,
+    )
+)
+
+
+# --- the anchor-based baseline (issue 21) ------------------------------------------------------
+#: Strategies of the ``inchworm`` study: label -> (strategy, inchworm selection or None).
+INCHWORM_ROWS: dict[str, tuple[str, Literal["optimal", "alternate"] | None]] = {
+    "open_loop": ("open-loop", None),
+    "tether": ("tether", None),
+    "inchworm": ("inchworm", "optimal"),
+    "inchworm_alternate": ("inchworm", "alternate"),
+}
+
+
+def _growth_rows(label: str, result: Any) -> list[Row]:
+    """Return per-configuration and per-run rows of growth with distance.
+
+    Per configuration ``e_m``, the travel so far (eq. 20 summed) and ``p_m`` up to ``C_i``;
+    per run ``p_m`` and the least-squares slope of ``e_m`` against the travel [mm per mm].
+    """
+    if isinstance(result, Exception):
+        return [Row(label, None, {"failed": 1.0, "p_m": None, "slope": None})]
+    rows = []
+    e_sum = travel = 0.0
+    xs, ys = [], []
+    for c in result.configurations:
+        e_sum += c.e_m_final
+        travel += c.mean_travel
+        xs.append(travel)
+        ys.append(c.e_m_final)
+        rows.append(Row(label, c.index, {"e_m": c.e_m_final, "travel": travel,
+                                         "p_m_upto": e_sum / travel if travel > 0 else None}))
+    slope = float(np.polyfit(xs, ys, 1)[0]) if len(xs) >= 2 else None
+    rows.append(Row(label, None, {"failed": 0.0, "p_m": result.p_m, "slope": slope}))
+    return rows
+
+
+def trial_inchworm(
+    index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]
+) -> list[Row]:
+    """Run the three strategies on one path (random if the scenario draws them)."""
+    from tetherswarm.control.inchworm import InchwormParams
+
+    random_path = settings["scenario"].path.generator is not None
+    setup, noise = _setup_and_noise(ss, settings, random_path=random_path)
+    est = settings["estimators"][0]
+    rows: list[Row] = []
+    for label, (strategy, selection) in INCHWORM_ROWS.items():
+        kw: dict[str, Any] = {} if strategy == "open-loop" else {"estimator": est}
+        if selection is not None:
+            kw["inchworm"] = InchwormParams(selection=selection)
+        rows += _growth_rows(label, _run(setup, strategy, noise, **kw))
+    return rows
+
+
+def _extras_inchworm(
+    summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
+) -> dict[str, Any]:
+    from tetherswarm.experiments.monte_carlo import mean_ci
+
+    slopes = {}
+    for label in INCHWORM_ROWS:
+        v = [float(x) for r in stored if r.strategy == label and r.configuration is None
+             and (x := r.metrics.get("slope")) is not None]  # fmt: skip
+        if len(v) >= 2:
+            mean, std, lo, hi = mean_ci(v)
+            slopes[label] = {"mean": mean, "std": std, "ci99": [lo, hi], "n": len(v),
+                             "unit": "mm of e_m per mm travelled"}  # fmt: skip
+    pairs = [("inchworm", "inchworm_alternate"), ("inchworm", "tether"),
+             ("inchworm", "open_loop"), ("inchworm_alternate", "tether")]  # fmt: skip
+    return {
+        "slope": slopes,
+        "paired": [paired_difference(stored, a, b) for a, b in pairs]
+        + [paired_difference(stored, "inchworm", "inchworm_alternate", "slope")],
+    }
+
+
+register(
+    Study(
+        name="inchworm",
+        title="The anchor-based (inchworm) strategy beside open loop and the tether strategy",
+        trial=trial_inchworm,
+        prepare=_prepare_scenario("table1", None),
+        extras=_extras_inchworm,
     )
 )
 

@@ -124,7 +124,39 @@ def plot_fig11(summary: Summary) -> Figure:
               label="closed loop, after initial motion")
     _errorbar(ax, summary, "tether", "e_m", marker="o", color="tab:red",
               label="closed loop, after corrections")
+    _errorbar(ax, summary, "inchworm", "e_m", marker="^", color="tab:orange",
+              label="anchor-based (inchworm), after corrections")
     _finish_per_configuration(ax, summary)
+    _caption(fig, summary)
+    return fig
+
+
+#: The ``inchworm`` study's strategies: label -> (legend, marker, colour).
+INCHWORM_STYLE = {
+    "open_loop": ("open loop", "D", "tab:green"),
+    "tether": ("tether strategy", "o", "tab:red"),
+    "inchworm": ("inchworm, optimal anchors", "^", "tab:orange"),
+    "inchworm_alternate": ("inchworm, alternating halves", "v", "tab:brown"),
+}
+
+
+def plot_inchworm(summary: Summary) -> Figure:
+    """``p_m`` (eq. 19) up to each configuration for the three strategies, on one plot."""
+    fig, ax = _subplots(figsize=(6.5, 4))
+    for k, (label, (legend, marker, color)) in enumerate(INCHWORM_STYLE.items()):
+        x, m, err = _series(summary, label, "p_m_upto")
+        if x:
+            ax.errorbar([v + 0.06 * (k - 1.5) for v in x], m,
+                        yerr=[[e[0] for e in err], [e[1] for e in err]], capsize=3,
+                        marker=marker, color=color, label=legend)  # fmt: skip
+    ax.set_yscale("log")
+    configs = sorted({r["configuration"] for r in summary["rows"]
+                      if r["configuration"] is not None})  # fmt: skip
+    ax.set_xticks(configs)
+    ax.set_xlabel("configuration number")
+    ax.set_ylabel("$p_m$ (19) up to the configuration")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
     _caption(fig, summary)
     return fig
 
@@ -184,6 +216,8 @@ def plot_table1(summary: Summary) -> Figure:
         ax.errorbar([k], [r["mean"]], yerr=[[r["mean"] - ci[0]], [ci[1] - r["mean"]]],
                     marker="o", capsize=6, color="tab:red" if r["strategy"] != "open_loop"
                     else "tab:green", label="ours" if k == 0 else None)
+        if r["strategy"].startswith("inchworm"):
+            continue  # not in the paper's Table I
         paper = PAPER_TABLE1["open_loop" if r["strategy"] == "open_loop" else "closed_loop"]
         ax.errorbar([k + 0.2], [paper[0]], yerr=[[paper[0] - paper[2][0]], [paper[2][1] -
                     paper[0]]], marker="s", mfc="none", capsize=6, color="0.35",
@@ -342,6 +376,7 @@ PLOTTERS: dict[str, Callable[[Summary], Figure]] = {
     "fig11": plot_fig11,
     "fig16": plot_fig16,
     "table1": plot_table1,
+    "inchworm": plot_inchworm,
     "a1-length": plot_a1_length,
     "a1-landmark": plot_a1_landmark,
     "a1-nodes": plot_a1_nodes,
