@@ -18,7 +18,7 @@ from tetherswarm.control.inchworm import (
     run_inchworm,
     selection_cost,
 )
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.control.log import Checkpoint
 from tetherswarm.experiments.monte_carlo import fresh_generator
 from tetherswarm.experiments.single_run import run_scenario

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.control.controller import initial_poses
-from tetherswarm.control.interfaces import Commands, Measurements, SwarmIO
+from tetherswarm.interface.swarm_io import Commands, Measurements, SwarmIO
 from tetherswarm.control.log import Checkpoint, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.stages import MIN_MOVE, MIN_SEPARATION, PRE_TURN_MIN, Team
