@@ -18,10 +18,11 @@ from tetherswarm.control.inchworm import (
     run_inchworm,
     selection_cost,
 )
-from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.control.log import Checkpoint
+from tetherswarm.errors import ScenarioError
 from tetherswarm.experiments.monte_carlo import fresh_generator
 from tetherswarm.experiments.single_run import run_scenario
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 
@@ -199,3 +200,16 @@ def test_error_grows_along_the_path_but_far_more_slowly_than_open_loop() -> None
             y = [c.e_m_final for c in r.configurations]
             slopes[strategy] = float(np.polyfit(x, y, 1)[0])
         assert 0.0 < slopes["inchworm"] < 0.5 * slopes["open-loop"], slopes
+
+
+def test_the_scenario_carries_the_settings_to_the_run() -> None:
+    setup, _ = packaged("table1", (*SMALL, "controller.inchworm.selection=alternate",
+                                   "controller.inchworm.max_step=60"))  # fmt: skip
+    assert setup.inchworm == InchwormParams(selection="alternate", max_step=60.0)
+    r = run_scenario(setup, strategy="inchworm", seed=4)
+    # The run used the scenario's rule: the same run with the default rule is different.
+    default = run_scenario(setup, strategy="inchworm", seed=4, inchworm=InchwormParams())
+    assert r.log.to_dict() != default.log.to_dict()
+    # A bad value is named with its place in the scenario.
+    with pytest.raises(ScenarioError, match=r"controller\.inchworm\.selection: must be"):
+        packaged("table1", ("controller.inchworm.selection=best",))

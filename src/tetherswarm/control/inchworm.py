@@ -43,7 +43,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.control.controller import initial_poses
-from tetherswarm.interface.swarm_io import Commands, Measurements, SwarmIO
 from tetherswarm.control.log import Checkpoint, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.stages import MIN_MOVE, MIN_SEPARATION, PRE_TURN_MIN, Team
@@ -51,6 +50,7 @@ from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.metrics import estimated_motion_error
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import Commands, Measurements, SwarmIO
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.models.swarm import SwarmConfiguration

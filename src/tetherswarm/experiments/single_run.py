@@ -340,8 +340,9 @@ def run_scenario(
         strategy). False: the events are only recorded (the baseline of the ``faults`` study).
     replan_params : ReplanParams, optional
     inchworm : InchwormParams, optional
-        Settings of the ``"inchworm"`` strategy (default :class:`InchwormParams`); it runs
-        with the robots only (no mobile sensors) and never uses the home base or landmarks.
+        Settings of the ``"inchworm"`` strategy (default: the set-up's ``controller.inchworm``);
+        it runs with the robots only (no mobile sensors) and never uses the home base or
+        landmarks.
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
     random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
@@ -460,7 +461,8 @@ def run_scenario(
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
     elif strategy == "inchworm":
         log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
-                           sensing=setup.sensing, params=controller, inchworm=inchworm,
+                           sensing=setup.sensing, params=controller,
+                           inchworm=inchworm if inchworm is not None else setup.inchworm,
                            on_checkpoint=on_checkpoint)  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,

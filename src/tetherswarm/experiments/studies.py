@@ -415,16 +415,14 @@ def trial_inchworm(
     index: int, ss: np.random.SeedSequence, settings: Mapping[str, Any]
 ) -> list[Row]:
     """Run the three strategies on one path (random if the scenario draws them)."""
-    from tetherswarm.control.inchworm import InchwormParams
-
     random_path = settings["scenario"].path.generator is not None
     setup, noise = _setup_and_noise(ss, settings, random_path=random_path)
     est = settings["estimators"][0]
     rows: list[Row] = []
     for label, (strategy, selection) in INCHWORM_ROWS.items():
         kw: dict[str, Any] = {} if strategy == "open-loop" else {"estimator": est}
-        if selection is not None:
-            kw["inchworm"] = InchwormParams(selection=selection)
+        if selection is not None:  # the scenario's settings, with this selection rule
+            kw["inchworm"] = dataclasses.replace(setup.inchworm, selection=selection)
         rows += _growth_rows(label, _run(setup, strategy, noise, **kw))
     return rows
 

@@ -30,7 +30,10 @@ Schema (defaults in brackets; ``[x, y]`` in mm)::
                 outlier_fraction, outlier_scale}                      [SensingModel()]
     controller: {max_error: 1.0, max_corrections: 5, estimator: paper|joint, robust: false,
                  sensor_feedback: true, max_sensor_corrections: 3, huber_threshold: 3.0,
-                 prior_floor: 0.5, max_iterations: 50}
+                 prior_floor: 0.5, max_iterations: 50,
+                 inchworm: {selection: optimal|alternate, anchor_fraction: 0.5,
+                            anchor_count: null, max_step: 100.0, reach: 0.8, max_phases: 40,
+                            max_corrections: 5, cycle: true, face_first: true}}
     planner: {safety_factor: 2.0, clearance: 10.0, path_method: visibility|rrtstar,
               connectivity_search: auto|exhaustive|tabu, allocation: exact|ga,
               delta_overrides: {L1: 0.01, ...}, seed: int [scenario seed]}

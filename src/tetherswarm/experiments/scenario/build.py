@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -11,6 +11,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
+from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.experiments.scenario.messages import ScenarioFileError
 from tetherswarm.geometry.se2 import transform_points
@@ -84,6 +85,8 @@ class Setup:
     controller : ControllerParams
     events : tuple of FaultEvent
     faults : FaultRates
+    inchworm : InchwormParams
+        ``controller.inchworm``: settings of the anchor-based strategy.
     """
 
     name: str
@@ -97,6 +100,7 @@ class Setup:
     controller: ControllerParams
     events: tuple[FaultEvent, ...]
     faults: FaultRates
+    inchworm: InchwormParams = field(default_factory=InchwormParams)
 
 
 def draw_configurations(

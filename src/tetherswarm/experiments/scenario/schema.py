@@ -23,6 +23,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario.build import (
@@ -43,6 +44,7 @@ _SENSING = SensingModel()
 _CONTROLLER = ControllerParams()
 _LOCALIZER = LocalizerParams()
 _PLANNER = PlannerParams()
+_INCHWORM = InchwormParams()
 
 
 # --------------------------------------------------------------------------------------------
@@ -261,6 +263,29 @@ class NoiseSpec(_Spec):
     sensing: SensingSpec = Field(default_factory=SensingSpec)
 
 
+class InchwormSpec(_Spec):
+    """``controller.inchworm`` (:class:`~tetherswarm.control.inchworm.InchwormParams`)."""
+
+    selection: Literal["optimal", "alternate"] = _INCHWORM.selection
+    anchor_fraction: Annotated[Finite, Field(gt=0.0, lt=1.0)] = _INCHWORM.anchor_fraction
+    anchor_count: Annotated[Int, Field(ge=1, le=1_000_000)] | None = _INCHWORM.anchor_count
+    max_step: Annotated[Finite, Field(gt=0.0)] = _INCHWORM.max_step
+    reach: Annotated[Finite, Field(gt=0.0, le=1.0)] = _INCHWORM.reach
+    max_phases: Annotated[Int, Field(ge=1, le=100_000)] = _INCHWORM.max_phases
+    max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _INCHWORM.max_corrections
+    cycle: Bool = _INCHWORM.cycle
+    face_first: Bool = _INCHWORM.face_first
+
+    def build(self) -> InchwormParams:
+        """Build the :class:`InchwormParams`."""
+        return InchwormParams(
+            selection=self.selection, anchor_fraction=self.anchor_fraction,
+            anchor_count=self.anchor_count, max_step=self.max_step, reach=self.reach,
+            max_phases=self.max_phases, max_corrections=self.max_corrections,
+            cycle=self.cycle, face_first=self.face_first,
+        )  # fmt: skip
+
+
 class ControllerSpec(_Spec):
     """``controller`` (:class:`~tetherswarm.control.params.ControllerParams`)."""
 
@@ -275,6 +300,7 @@ class ControllerSpec(_Spec):
     huber_threshold: Annotated[Finite, Field(gt=0.0)] = _LOCALIZER.huber_threshold
     prior_floor: Annotated[Finite, Field(ge=0.0)] = _LOCALIZER.prior_floor
     max_iterations: Annotated[Int, Field(ge=1, le=100_000)] = _LOCALIZER.max_iterations
+    inchworm: InchwormSpec = Field(default_factory=InchwormSpec)
 
     def build(self) -> ControllerParams:
         """Build the :class:`ControllerParams` with its :class:`LocalizerParams`."""
@@ -407,6 +433,7 @@ class Scenario(_Spec):
             controller=self.controller.build(),
             events=tuple(FaultEvent(e.kind, e.configuration, e.member) for e in self.events),
             faults=FaultRates(self.faults.sensor_failure_rate),
+            inchworm=self.controller.inchworm.build(),
         )
 
 
