@@ -213,3 +213,26 @@ def test_the_scenario_carries_the_settings_to_the_run() -> None:
     # A bad value is named with its place in the scenario.
     with pytest.raises(ScenarioError, match=r"controller\.inchworm\.selection: must be"):
         packaged("table1", ("controller.inchworm.selection=best",))
+
+
+def test_paired_difference_is_the_paired_t_interval_over_common_trials() -> None:
+    from scipy.stats import t as t_dist
+    from scipy.stats import ttest_rel, wilcoxon
+
+    from tetherswarm.experiments.store import StoredRow
+    from tetherswarm.experiments.studies import paired_difference
+
+    a = [0.10, 0.30, 0.20, 0.50]
+    b = [0.20, 0.35, 0.40, 0.55, 9.0]  # trial 4 has no 'a': not paired
+    stored = [StoredRow(k, "a", None, {"p_m": v}) for k, v in enumerate(a)]
+    stored += [StoredRow(k, "b", None, {"p_m": v}) for k, v in enumerate(b)]
+    stored += [StoredRow(0, "a", 1, {"p_m": 100.0})]  # per-configuration rows are ignored
+    d = paired_difference(stored, "a", "b")
+    assert d["n"] == 4 and d["a_lower_fraction"] == 1.0
+    assert d["mean_difference"] == pytest.approx(-0.1)
+    assert d["p_value"] == pytest.approx(ttest_rel(a, b[:4]).pvalue)
+    assert d["wilcoxon_p"] == pytest.approx(wilcoxon(a, b[:4]).pvalue)
+    assert (d["median_a"], d["median_b"]) == pytest.approx((0.25, 0.375))
+    diff = np.subtract(a, b[:4])
+    half = t_dist.ppf(0.995, 3) * diff.std(ddof=1) / 2.0
+    assert d["ci"] == pytest.approx([-0.1 - half, -0.1 + half])

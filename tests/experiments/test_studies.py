@@ -39,7 +39,8 @@ def test_table1_summary_has_the_paper_format_and_both_estimators(table1):
     assert (table1["experiment"], table1["runs"], table1["seed"]) == ("table1", 3, 3)
     assert all(ROW_KEYS <= set(r) for r in table1["rows"])
     p_m = {r["strategy"]: r for r in _rows(table1, metric="p_m", configuration=None)}
-    assert set(p_m) == {"open_loop", "tether:paper", "tether:joint"}
+    assert set(p_m) == {"open_loop", "tether:paper", "tether:joint", "inchworm:paper",
+                        "inchworm:joint"}  # fmt: skip
     for r in p_m.values():
         assert r["n"] == 3
         lo, hi = r["ci99"]
@@ -47,6 +48,12 @@ def test_table1_summary_has_the_paper_format_and_both_estimators(table1):
     rows = table1["table1"]
     assert rows["open_loop"]["paper"] == {"mean": 0.659, "std": 0.436, "ci99": [0.608, 0.709]}
     assert 0.0 <= rows["tether:paper"]["tether_connected_fraction"] <= 1.0
+    assert "paper" not in rows["inchworm:paper"]  # the paper's Table I has no such row
+    paired = {(d["a"], d["b"]): d for d in table1["paired"]}
+    assert set(paired) == {("inchworm:paper", "tether:paper"), ("inchworm:joint", "tether:joint"),
+                           ("inchworm:paper", "open_loop"), ("inchworm:joint", "open_loop")}
+    d = paired[("inchworm:paper", "open_loop")]
+    assert d["n"] == 3 and d["ci"][0] <= d["mean_difference"] <= d["ci"][1]
 
 
 def test_closed_loop_beats_open_loop_on_every_path(tmp_path):

@@ -302,10 +302,11 @@ def paired_difference(
 
     Every trial runs both strategies on the same path with the same noise seed, so the
     differences ``a - b`` per trial are the paired sample: their mean, the Student-t
-    ``level`` interval of it, the two-sided paired t-test p-value, and the fraction of
-    trials in which ``a`` was lower.
+    ``level`` interval of it, the two-sided paired t-test p-value, the fraction of trials in
+    which ``a`` was lower, both medians and the Wilcoxon signed-rank p-value.
     """
     from scipy.stats import t as student_t
+    from scipy.stats import wilcoxon
 
     from tetherswarm.experiments.monte_carlo import mean_ci
 
@@ -322,10 +323,15 @@ def paired_difference(
     d = np.array([va[k] - vb[k] for k in trials])
     mean, std, lo, hi = mean_ci(d, level)
     out.update(mean_difference=mean, std=std, ci=[lo, hi],
-               a_lower_fraction=float(np.mean(d < 0.0)))  # fmt: skip
+               a_lower_fraction=float(np.mean(d < 0.0)),
+               median_a=float(np.median([va[k] for k in trials])),
+               median_b=float(np.median([vb[k] for k in trials])))  # fmt: skip
     if std is not None and std > 0.0:
         t_stat = mean / (std / np.sqrt(len(d)))
         out["p_value"] = float(2.0 * student_t.sf(abs(t_stat), len(d) - 1))
+    if np.any(d != 0.0):
+        # Signed-rank test: the ordering run by run, robust to a heavy tail of either.
+        out["wilcoxon_p"] = float(wilcoxon(d).pvalue)
     return out
 
 
