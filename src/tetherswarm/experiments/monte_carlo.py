@@ -6,7 +6,9 @@ key ``(i,)`` is stored with its result, so any trial can be replayed alone
 (:func:`replay_trial`). A trial is the picklable top-level function :func:`run_trial`
 ``(study name, trial index, spawn key, settings) -> rows``, executed on any
 :class:`concurrent.futures.Executor`: in-process (``jobs=1``), a local process pool, or a Dask
-distributed cluster (``client.get_executor()``). The parent process is the only writer of the
+distributed cluster (``client.get_executor()``). Local workers ignore Ctrl-C, are stopped by
+the parent when it is interrupted, and exit by themselves when the parent dies, however it
+dies (they watch its process). The parent process is the only writer of the
 store and commits each trial as it finishes; the summary is computed from the store ordered by
 trial index, so it does not depend on the executor, the number of workers or the order in
 which trials complete, nor on whether the study was interrupted and resumed.
@@ -17,8 +19,10 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import math
 import os
+import select
+import signal
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -28,13 +32,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from tetherswarm.errors import TetherswarmError
+from tetherswarm.experiments.statistics import CONFIDENCE, METHODS, metric_interval, metric_range
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
 
-#: Confidence level of every interval the studies report (the paper's 99 %).
-CONFIDENCE = 0.99
+#: Pending trials up to which a study runs in-process when ``--jobs`` is not given: starting
+#: workers (each importing numpy, scipy and the package) costs more than it saves.
+SMALL_STUDY = 4
 
 #: Signature of a study's trial body: ``(trial index, its SeedSequence, settings) -> rows``.
 TrialFunction = Callable[[int, np.random.SeedSequence, Mapping[str, Any]], list[Row]]
@@ -122,47 +127,14 @@ class TrialFailed(TetherswarmError):
 
 
 # --- statistics ------------------------------------------------------------------------------
-def mean_ci(
-    samples: ArrayLike, level: float = CONFIDENCE
-) -> tuple[float, float | None, float | None, float | None]:
-    """Sample mean, sample standard deviation and Student-t interval of the mean.
-
-    Parameters
-    ----------
-    samples : (n,) array_like
-        Finite values.
-    level : float
-        Confidence level of the interval.
-
-    Returns
-    -------
-    mean, std, lo, hi : float
-        ``std`` uses ``ddof=1``; ``[lo, hi] = mean -/+ t_{(1+level)/2, n-1} std / sqrt(n)``.
-        ``std``, ``lo`` and ``hi`` are None when ``n < 2``.
-
-    >>> m, s, lo, hi = mean_ci([1.0, 2.0, 3.0], level=0.95)
-    >>> m, s, round(lo, 4), round(hi, 4)
-    (2.0, 1.0, -0.4841, 4.4841)
-    """
-    from scipy.stats import t as student_t
-
-    x = np.asarray(samples, dtype=float).reshape(-1)
-    n = len(x)
-    if n == 0:
-        raise ValueError("mean_ci: no samples")
-    mean = float(np.mean(x))
-    if n < 2:
-        return mean, None, None, None
-    std = float(np.std(x, ddof=1))
-    half = float(student_t.ppf(0.5 * (1.0 + level), n - 1)) * std / math.sqrt(n)
-    return mean, std, mean - half, mean + half
-
-
 def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict[str, Any]]:
     """Aggregate stored rows over trials: one summary row per strategy, configuration, metric.
 
     Rows appear in the order their (strategy, configuration, metric) first appears in the
-    trial-ordered stream; undefined values (None) are left out of ``n``.
+    trial-ordered stream; undefined values (None) are left out of ``n``. Each row's interval
+    respects its metric's range (:func:`~tetherswarm.experiments.statistics.metric_interval`):
+    Wilson for fractions, Student t on the log scale for non-negative metrics; ``interval``
+    names the method.
     """
     groups: dict[tuple[str, int | None, str], list[float]] = {}
     for r in rows:
@@ -173,10 +145,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     out = []
     for (strategy, configuration, metric), values in groups.items():
         if values:
-            mean, std, lo, hi = mean_ci(values, level)
+            mean, std, lo, hi, method = metric_interval(values, metric, level)
             ci = None if lo is None else [lo, hi]
         else:
-            mean, std, ci = None, None, None
+            mean, std, ci, method = None, None, None, METHODS[metric_range(metric)]
         out.append(
             {
                 "strategy": strategy,
@@ -185,6 +157,7 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
                 "mean": mean,
                 "std": std,
                 "ci99": ci,
+                "interval": method,
                 "n": len(values),
             }
         )
@@ -233,17 +206,71 @@ class ExecutorInfo:
     description: str
 
 
+def _watch_parent(pid: int) -> None:
+    """Exit this worker as soon as process ``pid`` (the study's parent) has ended."""
+    try:
+        fd = os.pidfd_open(pid)
+    except (AttributeError, OSError):  # not Linux >= 5.3: poll
+        fd = None
+    if fd is not None:
+        select.select([fd], [], [])
+        os._exit(1)
+    while True:
+        try:
+            os.kill(pid, 0)
+        except ProcessLookupError:
+            os._exit(1)
+        except PermissionError:  # pragma: no cover - pid reused by another user's process
+            os._exit(1)
+        time.sleep(0.5)
+
+
+def _worker_init(parent: int) -> None:
+    """Set up a local worker: Ctrl-C is the parent's to handle; die with the parent."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def local_workers(jobs: int | None, trials: int | None = None) -> int:
+    """Local worker processes for ``trials`` pending trials: ``min(jobs, cores, trials)``.
+
+    Without ``jobs``, ``min(cores, trials)``, and 1 (in-process) for small studies of at most
+    :data:`SMALL_STUDY` trials.
+    """
+    cores = os.cpu_count() or 1
+    limit = cores if trials is None else max(1, min(cores, trials))
+    if jobs is None:
+        return 1 if trials is not None and trials <= SMALL_STUDY else limit
+    if jobs < 1:
+        raise TetherswarmError(f"--jobs: must be >= 1, got {jobs}")
+    return min(int(jobs), limit)
+
+
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """Terminate the pool's workers now (their trials are abandoned, never half-stored)."""
+    processes = getattr(pool, "_processes", None) or {}
+    for process in list(processes.values()):
+        if process.is_alive():
+            process.terminate()
+
+
 @contextmanager
-def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterator[ExecutorInfo]:
+def open_executor(
+    jobs: int | None = None, cluster: str | None = None, *, trials: int | None = None
+) -> Iterator[ExecutorInfo]:
     """Open the executor that trials run on.
 
     Parameters
     ----------
     jobs : int or None
-        Local worker processes; None: ``os.cpu_count()``; 1: in this process.
+        Local worker processes; None: :func:`local_workers`; 1: in this process. Never
+        more than the cores or the trials.
     cluster : str or None
         Address of a Dask distributed scheduler (``tcp://host:8786``); overrides ``jobs``.
         Needs the ``cluster`` extra.
+    trials : int or None
+        Trials to run (caps the workers).
     """
     if cluster:
         try:
@@ -264,9 +291,7 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
         finally:
             client.close()
         return
-    n = (os.cpu_count() or 1) if jobs is None else int(jobs)
-    if n < 1:
-        raise TetherswarmError(f"--jobs: must be >= 1, got {n}")
+    n = local_workers(jobs, trials)
     if n == 1:
         yield ExecutorInfo(SerialExecutor(), 1, "1 process (serial)")
         return
@@ -274,11 +299,23 @@ def open_executor(jobs: int | None = None, cluster: str | None = None) -> Iterat
 
     # forkserver: workers never inherit the progress bar's thread (fork with threads can hang).
     ctx = multiprocessing.get_context("forkserver")
-    with ProcessPoolExecutor(max_workers=n, mp_context=ctx) as pool:
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=ctx, initializer=_worker_init, initargs=(os.getpid(),)
+    )
+    try:
         yield ExecutorInfo(pool, n, f"{n} local processes")
+    except BaseException:  # interrupted or a trial failed: do not wait for running trials
+        _stop_workers(pool)
+        raise
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 # --- trials ----------------------------------------------------------------------------------
+#: Modules of the built-in studies (``studies`` registers the paper's, ``faults`` its own).
+BUILTIN_STUDY_MODULES = ("tetherswarm.experiments.studies", "tetherswarm.experiments.faults")
+
+
 def get_study(name: str, module: str | None = None) -> Study:
     """Return the registered study ``name`` (importing ``module``, which registers it).
 
@@ -298,8 +335,13 @@ def get_study(name: str, module: str | None = None) -> Study:
     try:
         return registry[name]
     except KeyError:
+        for module_name in BUILTIN_STUDY_MODULES:  # list the studies of every built-in module
+            importlib.import_module(module_name)
         known = ", ".join(sorted(registry))
-        raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
+        raise TetherswarmError(
+            f"unknown experiment {name!r}; known: {known}, and calibrate (the motion-noise "
+            "calibration)"
+        ) from None
 
 
 def run_trial(
@@ -371,10 +413,32 @@ class StudyRun:
         return self.computed / self.seconds if self.computed and self.seconds > 0 else 0.0
 
 
-def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> dict[str, Any]:
+#: Identifies the format of ``summary.json`` and its version (1: no ``format`` key, Student-t
+#: intervals for every metric, no ``versions``).
+SUMMARY_FORMAT = "tetherswarm.summary/2"
+
+
+def software_versions(code: str = "") -> dict[str, str]:
+    """Versions of what computed a summary: tetherswarm (``code``), Python, numpy, scipy."""
+    import platform
+
+    import scipy
+
+    return {
+        "tetherswarm": code or code_version(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+def build_summary(
+    study: Study, prepared: Prepared, rows: list[StoredRow], code: str = ""
+) -> dict[str, Any]:
     """Build the ``summary.json`` content of a study from its stored rows."""
     summary_rows = summarize(rows)
     summary: dict[str, Any] = {
+        "format": SUMMARY_FORMAT,
         "experiment": study.name,
         "title": study.title,
         "runs": prepared.runs,
@@ -382,6 +446,7 @@ def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> di
         "trials": len({r.trial for r in rows}),
         **{k: prepared.identity[k] for k in ("scenario", "scenario_hash", "settings")},
         "confidence": CONFIDENCE,
+        "versions": software_versions(code),
         "rows": summary_rows,
     }
     if study.extras is not None:
@@ -472,7 +537,7 @@ def run_study(
         skipped = sum(1 for i in range(prepared.runs) if i in done)
         description = "nothing to do"
         if pending:
-            with open_executor(jobs, cluster) as info:
+            with open_executor(jobs, cluster, trials=len(pending)) as info:
                 description = info.description
                 window = max(2, 2 * info.workers)
                 todo = iter(pending)
@@ -492,25 +557,31 @@ def run_study(
                     top_up()
                     while in_flight:
                         finished, _ = wait(list(in_flight), return_when=FIRST_COMPLETED)
+                        failed: tuple[int, BaseException] | None = None
+                        # Every trial that succeeded is stored before a failure is reported.
                         for fut in sorted(finished, key=lambda f: in_flight[f][0]):
                             i, started = in_flight.pop(fut)
                             exc = fut.exception()
                             if exc is not None:
-                                for other in in_flight:
-                                    other.cancel()
-                                raise TrialFailed(
-                                    f"trial {i} (spawn key {list(keys[i])}) of {study.name} "
-                                    f"failed: {type(exc).__name__}: {exc}; the "
-                                    f"{len(db.finished())} finished trials are kept in "
-                                    f"{db.path}; replay it alone with "
-                                    f"`tetherswarm experiment {study.name} --replay {i}`"
-                                ) from exc
+                                failed = failed or (i, exc)
+                                continue
                             db.add_trial(i, keys[i], fut.result(), time.perf_counter() - started)
                             computed += 1
                             bar.advance(task)
+                        if failed is not None:
+                            i, exc = failed
+                            for other in in_flight:
+                                other.cancel()
+                            raise TrialFailed(
+                                f"trial {i} (spawn key {list(keys[i])}) of {study.name} "
+                                f"failed: {type(exc).__name__}: {exc}; the "
+                                f"{len(db.finished())} finished trials are kept in "
+                                f"{db.path}; replay it alone with "
+                                f"`tetherswarm experiment {study.name} --replay {i}`"
+                            ) from exc
                         top_up()
         rows = list(db.rows(prepared.runs))
-        summary = build_summary(study, prepared, rows)
+        summary = build_summary(study, prepared, rows, code)
         path = db.path
     return StudyRun(
         summary=summary,

@@ -308,7 +308,7 @@ def paired_difference(
     from scipy.stats import t as student_t
     from scipy.stats import wilcoxon
 
-    from tetherswarm.experiments.monte_carlo import mean_ci
+    from tetherswarm.experiments.statistics import mean_ci
 
     def per_trial(strategy: str) -> dict[int, float]:
         return {r.trial: float(v) for r in stored
@@ -436,7 +436,7 @@ def trial_inchworm(
 def _extras_inchworm(
     summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
 ) -> dict[str, Any]:
-    from tetherswarm.experiments.monte_carlo import mean_ci
+    from tetherswarm.experiments.statistics import mean_ci
 
     slopes = {}
     for label in INCHWORM_ROWS:
