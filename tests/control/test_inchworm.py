@@ -236,3 +236,19 @@ def test_paired_difference_is_the_paired_t_interval_over_common_trials() -> None
     diff = np.subtract(a, b[:4])
     half = t_dist.ppf(0.995, 3) * diff.std(ddof=1) / 2.0
     assert d["ci"] == pytest.approx([-0.1 - half, -0.1 + half])
+
+
+def test_the_table1_printout_shows_no_paper_values_for_the_inchworm_rows() -> None:
+    from rich.console import Console
+
+    from tetherswarm.cli.experiment import _print_table1
+
+    entry = {"mean": 0.0158, "std": 0.008, "ci99": [0.014, 0.0176], "n": 140}
+    rows = {"tether:paper": {**entry, "paper": {"mean": 0.074, "std": 0.037,
+                                                "ci99": [0.070, 0.078]}},
+            "inchworm:paper": entry}  # fmt: skip
+    console = Console(record=True, width=200)
+    _print_table1(console, rows)
+    lines = {line.split("│")[1].strip(): line for line in console.export_text().splitlines()
+             if "│" in line and ":paper" in line}  # fmt: skip
+    assert "0.074" in lines["tether:paper"] and "0.074" not in lines["inchworm:paper"]

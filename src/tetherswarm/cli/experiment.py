@@ -68,7 +68,7 @@ def _print_table1(console: Any, rows: dict[str, Any]) -> None:
         return "-" if v is None else f"{v:.3f}"
 
     for name, r in rows.items():
-        p = r["paper"]
+        p = r.get("paper") or {"mean": None, "std": None, "ci99": None}  # inchworm: none
         connected = r.get("tether_connected_fraction")
         table.add_row(
             name, num(r["mean"]), num(r["std"]), ci(r["ci99"]), str(r["n"]), num(p["mean"]),
