@@ -252,3 +252,16 @@ def test_the_table1_printout_shows_no_paper_values_for_the_inchworm_rows() -> No
     lines = {line.split("│")[1].strip(): line for line in console.export_text().splitlines()
              if "│" in line and ":paper" in line}  # fmt: skip
     assert "0.074" in lines["tether:paper"] and "0.074" not in lines["inchworm:paper"]
+
+
+def test_a_negative_error_slope_is_summarized_with_a_t_interval() -> None:
+    # The tether's error is bounded: its slope against distance is often slightly negative.
+    from tetherswarm.experiments.monte_carlo import summarize
+    from tetherswarm.experiments.store import StoredRow
+
+    slopes = [-0.02, 0.01, -0.03]
+    stored = [StoredRow(k, "tether", None, {"slope": v}) for k, v in enumerate(slopes)]
+    (row,) = summarize(stored)
+    assert row["metric"] == "slope" and row["interval"] == "t"
+    assert row["mean"] == pytest.approx(-0.04 / 3)
+    assert row["ci99"][0] < row["mean"] < row["ci99"][1] and row["ci99"][0] < -0.03

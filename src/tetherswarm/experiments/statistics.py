@@ -68,8 +68,9 @@ FRACTIONS = frozenset(
     ]
 )
 
-#: Metrics whose values are real numbers of any sign (none of the built-in studies has one).
-SIGNED: frozenset[str] = frozenset()
+#: Metrics whose values are real numbers of any sign: the ``inchworm`` study's ``slope`` of the
+#: error against the distance travelled (a bounded error can have a slightly negative one).
+SIGNED: frozenset[str] = frozenset({"slope"})
 
 #: Interval methods by range: what ``summary.json`` records in each row's ``interval``.
 METHODS = {"fraction": "wilson", "nonnegative": "log-t", "real": "t"}
