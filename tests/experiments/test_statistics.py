@@ -117,3 +117,21 @@ def test_a_value_outside_its_metric_range_is_an_error():
         metric_interval([0.0, 1.5], "success")
     with pytest.raises(ValueError, match="e_m: a negative value"):
         metric_interval([-1.0, 1.5], "e_m")
+
+
+def test_every_metric_of_the_committed_studies_lies_in_the_range_its_interval_assumes():
+    import json
+    from pathlib import Path
+
+    from tetherswarm.experiments.statistics import metric_range
+
+    folder = Path(__file__).resolve().parents[2] / "docs" / "reproduction"
+    seen = set()
+    for path in sorted(folder.glob("*.summary.json")):
+        for r in json.loads(path.read_text())["rows"]:
+            if r["mean"] is None:
+                continue
+            high = 1.0 if metric_range(r["metric"]) == "fraction" else np.inf
+            assert 0.0 <= r["mean"] <= high, (path.name, r)
+            seen.add(r["metric"])
+    assert {"success", "tether_connected", "p_m", "e_m", "crlb"} <= seen

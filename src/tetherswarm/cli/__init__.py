@@ -109,7 +109,7 @@ def fail(message: str) -> typer.Exit:
 
 
 #: Commands that take long enough to announce themselves before the (seconds of) imports.
-LONG_COMMANDS = ("run", "demo", "plot", "experiment")
+LONG_COMMANDS = ("run", "demo", "plot")
 
 
 def _announce(argv: list[str]) -> None:

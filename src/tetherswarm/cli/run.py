@@ -129,7 +129,7 @@ def default_out(
     >>> default_out("fig11", "tether", "paper", "sim", 11, [])
     PosixPath('tetherswarm-run/fig11-tether-paper-sim-seed11')
     >>> default_out("fig11", "open-loop", None, "sim", 2, ["sensors.n_sensors=6"]).name
-    'fig11-open-loop-sim-seed2-set1c9d2f'
+    'fig11-open-loop-sim-seed2-set76a157'
     """
     import hashlib
 
