@@ -28,3 +28,19 @@ def test_shell_completion_script_is_available(capsys) -> None:
     out = capsys.readouterr().out
     assert "_TETHERSWARM_COMPLETE=complete_bash" in out
     assert "complete -o default -F _tetherswarm_completion tetherswarm" in out
+
+
+def test_experiment_json_prints_exactly_the_summary_it_wrote(tmp_path, capsys) -> None:
+    import json
+
+    out = tmp_path / "a1"
+    args = ["experiment", "a1-length", "--runs", "2", "--jobs", "1", "--out", str(out),
+            "--no-plot"]  # fmt: skip
+    assert main([*args, "--json"]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary == json.loads((out / "summary.json").read_text())
+    assert summary["format"] == "tetherswarm.summary/2" and summary["runs"] == 2
+    assert "2 trials computed" in captured.err
+    assert main([*args, "--quiet"]) == 0  # resumed: nothing computed, nothing printed
+    assert capsys.readouterr().out == ""

@@ -134,6 +134,15 @@ def experiment(
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print summary.json on stdout instead of the table (no progress)."
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print nothing but warnings and errors.")
+    ] = False,
     dry_run: Annotated[
         bool,
         typer.Option(
@@ -208,7 +217,12 @@ def experiment(
                 raise typer.Exit(code=1)
         return
     result = run_study(
-        study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
+        study.name,
+        options,
+        store=store_path,
+        jobs=jobs,
+        cluster=cluster,
+        progress=progress and not (as_json or quiet),
     )
     if result.store_code != result.code and result.skipped:
         typer.echo(
@@ -216,16 +230,22 @@ def experiment(
             f"{result.code}; its {result.skipped} earlier trials were not recomputed",
             err=True,
         )
-    _print_table(result.summary)
+    if not (as_json or quiet):
+        _print_table(result.summary)
     path = write_summary(result.summary, out_dir)
-    typer.echo(
+    report = (
         f"{result.computed} trials computed, {result.skipped} resumed from {result.store} "
         f"({result.executor}, code {result.code}, {result.seconds:.1f} s"
         + (f", {result.rate:.2f} trials/s" if result.computed else "")
         + f"); summary: {path}"
     )
+    if not quiet:
+        typer.echo(report, err=as_json)  # with --json, stdout holds the summary only
     if plot:
         from tetherswarm.plotting.studies import plot_summary
 
         png = plot_summary(result.summary, out_dir / f"{study.name}.png")
-        typer.echo(f"figure: {png}")
+        if not quiet:
+            typer.echo(f"figure: {png}", err=as_json)
+    if as_json:
+        typer.echo(path.read_text(), nl=False)
