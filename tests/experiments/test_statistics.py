@@ -110,13 +110,14 @@ def test_summary_intervals_never_leave_the_metric_range(seed):
         assert 0.0 <= lo <= r["mean"] <= hi <= high, r
 
 
-def test_a_value_outside_its_metric_range_is_an_error():
+def test_a_fraction_outside_0_1_is_an_error_and_a_negative_metric_is_signed():
     from tetherswarm.experiments.statistics import metric_interval
 
     with pytest.raises(ValueError, match="success: a fraction outside"):
         metric_interval([0.0, 1.5], "success")
-    with pytest.raises(ValueError, match="e_m: a negative value"):
-        metric_interval([-1.0, 1.5], "e_m")
+    # A metric with a negative value is signed: Student t, as mean_ci.
+    m, s, lo, hi, method = metric_interval([-1.0, 1.5, 2.0], "improvement")
+    assert method == "t" and (m, s, lo, hi) == mean_ci([-1.0, 1.5, 2.0])
 
 
 def test_every_metric_of_the_committed_studies_lies_in_the_range_its_interval_assumes():

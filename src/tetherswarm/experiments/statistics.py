@@ -141,10 +141,13 @@ def metric_interval(
     ``"t"`` (Student t, :func:`mean_ci`) for a signed one. ``std``, ``lo`` and ``hi`` are
     None for fewer than 2 samples.
 
+    A metric not listed as a fraction or signed is taken as non-negative while its values are;
+    one with a negative value gets the Student-t interval (``"t"``).
+
     Raises
     ------
     ValueError
-        A value lies outside the metric's range.
+        A fraction outside [0, 1].
     """
     kind = metric_range(metric)
     mean, std, lo, hi = mean_ci(samples, level)
@@ -152,7 +155,7 @@ def metric_interval(
     if kind == "fraction" and (np.any(x < 0.0) or np.any(x > 1.0)):
         raise ValueError(f"{metric}: a fraction outside [0, 1] ({x.min()}..{x.max()})")
     if kind == "nonnegative" and np.any(x < 0.0):
-        raise ValueError(f"{metric}: a negative value ({x.min()}) of a non-negative metric")
+        kind = "real"  # a metric with negative values is signed (one a study did not list)
     if std is None:
         return mean, std, lo, hi, METHODS[kind]
     if kind == "fraction":
