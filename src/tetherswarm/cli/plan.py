@@ -46,6 +46,17 @@ def plan_table(plan: Plan) -> Table:
     return table
 
 
+def allocation_summary(plan: Plan) -> str:
+    """Describe the allocation's method, lower bound and optimality gap in words."""
+    gap = plan.allocation_gap
+    if gap != gap:  # nan: no bound
+        return f"method {plan.allocation_method}, gap unknown"
+    return (
+        f"method {plan.allocation_method}, lower bound {plan.allocation_lower_bound:.1f} mm, "
+        f"optimality gap {100 * gap:.1f} %"
+    )
+
+
 @app.command()
 def plan(
     scenario: Annotated[str, typer.Argument(help="Scenario YAML file or built-in name.")],
@@ -65,7 +76,8 @@ def plan(
     console = Console()
     console.print(plan_table(result))
     console.print(
-        f"max sensor travel (eq. 4): {result.allocation_objective:.1f} mm; "
+        f"max sensor travel (eq. 4): {result.allocation_objective:.1f} mm "
+        f"({allocation_summary(result)}); "
         f"sum of e_l ~ delta(L) l (eq. 10): {result.formation_cost:.1f}"
     )
     if out is not None:

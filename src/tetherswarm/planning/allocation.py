@@ -18,16 +18,19 @@ The paper's heuristic decides which stages are optimised:
   bipartite matching test; among the bottleneck-optimal assignments the one of least total
   travel (``linear_sum_assignment``).
 
-This is exact *per stage*; eq. (4) over the whole plan (the max over sensors of the summed
-travel) is not in general minimised by optimising stages greedily in turn. The GA
-(:func:`allocate_ga`, the paper's engine, ``ga`` extra) searches the switch stages jointly on
-the whole-plan objective, seeded from the exact solution, so it never does worse.
+This stage-wise method (:func:`allocate_exact`, ``"stagewise"``) is exact *per stage*; eq. (4)
+over the whole plan (the max over sensors of the summed travel) is not in general minimised by
+optimising stages greedily in turn. :func:`allocate_optimal` minimises eq. (4) over the whole
+plan exactly, in the heuristic's space (``"optimal"``) or in all of eq. (15)
+(``"optimal-full"``), by branch and bound (:mod:`~tetherswarm.planning.allocation_exact`;
+docs/ALLOCATION.md). The GA (:func:`allocate_ga`, the paper's engine, ``ga`` extra) searches
+the switch stages jointly on the whole-plan objective, seeded from the stage-wise solution.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +39,13 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import maximum_bipartite_matching
 
 from tetherswarm.errors import InfeasibleError
+from tetherswarm.planning.allocation_exact import (
+    SPACES,
+    allowed_moves,
+    optimality_gap,
+    root_lower_bound,
+    search_allocation,
+)
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -80,12 +90,27 @@ class Allocation:
         Total travel of each sensor over the plan [mm].
     objective : float
         Eq. (4): ``max(travel)`` [mm].
+    method : str
+        What produced it (see :data:`METHODS`): ``"optimal"`` / ``"optimal-full"`` (proven
+        optimal in the heuristic's space / in all of eq. 15), ``"bounded"`` /
+        ``"bounded-full"`` (the search budget ran out: the best plan found), ``"stagewise"``,
+        ``"ga"``.
+    lower_bound : float
+        Proven lower bound on the optimum of eq. (4) in the method's space [mm] (equal to
+        ``objective`` when optimal; nan if not computed).
     """
 
     sensors: tuple[tuple[int, ...], ...]
     waypoints: FloatArray
     travel: FloatArray
     objective: float
+    method: str = "stagewise"
+    lower_bound: float = float("nan")
+
+    @property
+    def gap(self) -> float:
+        """Optimality gap ``objective / lower_bound - 1`` (0 when proven optimal)."""
+        return optimality_gap(self.objective, self.lower_bound)
 
 
 def bottleneck_assignment(cost: ArrayLike) -> tuple[IntArray, float]:
@@ -270,8 +295,158 @@ def allocate_exact(
     available: Sequence[int],
     distance: DistanceFunction,
 ) -> Allocation:
-    """Default allocation: the heuristic with exact bottleneck assignment at every switch."""
-    return run_allocation(stages, p_start, available, distance)
+    """Stage-wise allocation: the heuristic with exact bottleneck assignment at every switch.
+
+    Optimal per stage, not over the whole plan (see :func:`allocate_optimal`). Its
+    ``lower_bound`` is the root bound of the whole-plan search in the heuristic's space.
+    """
+    alloc = run_allocation(stages, p_start, available, distance)
+    bound = allocation_lower_bound(stages, p_start, available, distance)
+    return replace(alloc, method="stagewise", lower_bound=bound)
+
+
+#: Allocation methods of :func:`allocate` (``"exact"`` is the old name of ``"stagewise"``).
+METHODS = ("optimal", "optimal-full", "stagewise", "exact", "ga")
+
+
+def _check_sizes(stages: Sequence[Stage], m: int) -> None:
+    for t, st in enumerate(stages):
+        n_N = len(np.asarray(st.p_GN).reshape(-1, 2))
+        if n_N > m:
+            name = st.label or f"tether {t + 1}"
+            raise InfeasibleError(f"{name} needs {n_N} sensors, {m} available")
+
+
+def _search_problem(
+    stages: Sequence[Stage], p_start: FloatArray, avail: IntArray, distance: DistanceFunction
+) -> tuple[list[FloatArray], list[FloatArray], list[int], IntArray]:
+    """Places per stage, raw legs between consecutive places, ``n_k``, start classes."""
+    P0 = p_start[avail]
+    places = [P0] + [
+        np.vstack(
+            [
+                np.asarray(st.p_GN, dtype=float).reshape(-1, 2),
+                np.asarray(st.p_rider, dtype=float).reshape(1, 2),
+            ]
+        )
+        for st in stages
+    ]
+    legs = [np.asarray(distance(places[k], places[k + 1]), dtype=float) for k in range(len(stages))]
+    n_nodes = [len(p) - 1 for p in places[1:]]
+    cls = np.array(
+        [next(j for j in range(len(P0)) if np.array_equal(P0[j], P0[i])) for i in range(len(P0))],
+        dtype=np.int64,
+    )
+    return places, legs, n_nodes, cls
+
+
+def _masked(
+    legs: list[FloatArray], n_nodes: list[int], stages: Sequence[Stage], space: str
+) -> list[FloatArray]:
+    moves = allowed_moves(n_nodes, [st.keep_order for st in stages], space)
+    return [legs[0]] + [np.where(mv, D, np.inf) for mv, D in zip(moves, legs[1:], strict=True)]
+
+
+def allocation_lower_bound(
+    stages: Sequence[Stage],
+    p_start: ArrayLike,
+    available: Sequence[int],
+    distance: DistanceFunction,
+    space: str = "heuristic",
+) -> float:
+    """Lower bound on the optimum of eq. (4) in ``space`` (the whole-plan search's root bound).
+
+    Every sensor's shortest trip through the stages, and for every node the cheapest trip of
+    any sensor through it (docs/ALLOCATION.md); nan if there are no stages.
+    """
+    if not len(stages):
+        return float("nan")
+    pos = np.array(p_start, dtype=float).reshape(-1, 2)
+    avail = np.asarray(sorted(available), dtype=np.int64)
+    _check_sizes(stages, len(avail))
+    _, legs, n_nodes, cls = _search_problem(stages, pos, avail, distance)
+    return root_lower_bound(_masked(legs, n_nodes, stages, space), n_nodes, len(cls))
+
+
+def allocate_optimal(
+    stages: Sequence[Stage],
+    p_start: ArrayLike,
+    available: Sequence[int],
+    distance: DistanceFunction,
+    *,
+    space: str = "heuristic",
+    budget: int = 20_000,
+    tie_budget: int = 1_000,
+) -> Allocation:
+    """Whole-plan optimal allocation: eq. (4) over all stages, ties by least total travel.
+
+    Branch and bound (:mod:`~tetherswarm.planning.allocation_exact`) over the heuristic's
+    space (default) or all of eq. (15) (``space="full"``), started from the stage-wise
+    allocation (for ``"full"``, from the best allocation in the heuristic's space). Within
+    ``budget`` search nodes the result is proven optimal (``method`` ``"optimal"`` /
+    ``"optimal-full"``, ``lower_bound == objective``); otherwise it is the best plan found,
+    never worse than the stage-wise one, with the root lower bound (``method`` ``"bounded"`` /
+    ``"bounded-full"``).
+    """
+    if space not in SPACES:
+        raise ValueError(f"space: must be one of {SPACES}, got {space!r}")
+    pos = np.array(p_start, dtype=float).reshape(-1, 2)
+    n_S = len(pos)
+    avail = np.asarray(sorted(available), dtype=np.int64)
+    _check_sizes(stages, len(avail))
+    places, legs, n_nodes, cls = _search_problem(stages, pos, avail, distance)
+    incumbent: list[IntArray] | None = None
+    failure: InfeasibleError | None = None
+    try:
+        if space == "full":  # the heuristic's space is part of eq. (15)'s: start from its best
+            start = allocate_optimal(
+                stages, pos, avail.tolist(), distance, budget=budget, tie_budget=tie_budget
+            )
+        else:
+            start = run_allocation(stages, pos, avail.tolist(), distance)
+    except InfeasibleError as exc:
+        failure = exc
+    else:
+        incumbent = []
+        for k, on_nodes in enumerate(start.sensors):
+            sl = np.full(len(avail), n_nodes[k], dtype=np.int64)
+            sl[np.searchsorted(avail, on_nodes)] = np.arange(len(on_nodes))
+            incumbent.append(sl)
+    res = search_allocation(
+        _masked(legs, n_nodes, stages, space) if stages else [],
+        n_nodes,
+        cls,
+        incumbent=incumbent,
+        budget=budget,
+        tie_budget=tie_budget,
+    )
+    if stages and not res.slots:
+        raise failure or InfeasibleError(
+            "no allocation takes the sensors to the tethers' nodes along obstacle-free paths"
+        )
+    acc = np.zeros(n_S)
+    waypoints = [pos.copy()]
+    sensors: list[tuple[int, ...]] = []
+    prev = np.arange(len(avail))
+    for k, sl in enumerate(res.slots):
+        acc[avail] += legs[k][prev, sl]
+        cur = waypoints[-1].copy()
+        cur[avail] = places[k + 1][sl]
+        waypoints.append(cur)
+        node_of = np.full(n_nodes[k], -1, dtype=np.int64)
+        on = sl < n_nodes[k]
+        node_of[sl[on]] = avail[on]
+        sensors.append(tuple(int(s) for s in node_of))
+        prev = sl
+    suffix = "-full" if space == "full" else ""
+    return Allocation(
+        sensors=tuple(sensors),
+        waypoints=np.stack(waypoints, axis=1),
+        travel=acc,
+        objective=float(acc.max()) if n_S else 0.0,
+        method=("optimal" if res.optimal else "bounded") + suffix,
+        lower_bound=res.lower_bound if stages else float("nan"),
+    )
 
 
 def switch_stages(stages: Sequence[Stage]) -> list[int]:
@@ -402,4 +577,28 @@ def allocate_ga(
         pop = off
         hof.update(pop)
     best = list(hof[0])
-    return run_allocation(stages, p_start, avail.tolist(), distance, decode(best))
+    alloc = run_allocation(stages, p_start, avail.tolist(), distance, decode(best))
+    return replace(alloc, method="ga", lower_bound=exact.lower_bound)
+
+
+def allocate(
+    stages: Sequence[Stage],
+    p_start: ArrayLike,
+    available: Sequence[int],
+    distance: DistanceFunction,
+    method: str = "optimal",
+    *,
+    rng: np.random.Generator | None = None,
+) -> Allocation:
+    """Allocate with one of :data:`METHODS` (``rng`` is used by ``"ga"`` only)."""
+    if method == "optimal":
+        return allocate_optimal(stages, p_start, available, distance)
+    if method == "optimal-full":
+        return allocate_optimal(stages, p_start, available, distance, space="full")
+    if method in ("stagewise", "exact"):
+        return allocate_exact(stages, p_start, available, distance)
+    if method == "ga":
+        return allocate_ga(
+            stages, p_start, available, distance, rng=rng or np.random.default_rng(0)
+        )
+    raise ValueError(f"allocation: must be one of {', '.join(METHODS)}, got {method!r}")

@@ -65,7 +65,8 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
 
     Keys: ``format``, ``world``, ``params``, ``configurations``, ``tethers`` (execution
     order), ``sensor_paths`` (eq. 5 waypoints per sensor), ``sensor_legs`` (obstacle-free
-    polylines between waypoints), ``allocation_objective`` (eq. 4) and ``formation_cost``.
+    polylines between waypoints), ``allocation_objective`` (eq. 4), ``allocation_method``,
+    ``allocation_lower_bound``, ``allocation_gap`` and ``formation_cost``.
     """
     p = plan.params
     n_S = plan.sensor_paths.shape[0]
@@ -112,6 +113,9 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             sensor_id(s): [_xy(leg) for leg in plan.sensor_legs[s]] for s in range(n_S)
         },
         "allocation_objective": _num(plan.allocation_objective),
+        "allocation_method": plan.allocation_method,
+        "allocation_lower_bound": _num(plan.allocation_lower_bound),
+        "allocation_gap": _num(plan.allocation_gap),
         "formation_cost": _num(plan.formation_cost),
     }
 
@@ -204,4 +208,6 @@ def plan_from_dict(data: dict[str, Any]) -> Plan:
         sensor_legs=legs,
         allocation_objective=_float(data.get("allocation_objective")),
         formation_cost=_float(data.get("formation_cost")),
+        allocation_method=str(data.get("allocation_method", "")),
+        allocation_lower_bound=_float(data.get("allocation_lower_bound")),
     )

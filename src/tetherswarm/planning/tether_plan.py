@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike, NDArray
 from tetherswarm.errors import InfeasibleError
 from tetherswarm.geometry.shortest_path import VisibilityGraph
 from tetherswarm.models.swarm import SwarmConfiguration
-from tetherswarm.planning.allocation import Stage, allocate_exact, allocate_ga
+from tetherswarm.planning.allocation import Stage, allocate
 from tetherswarm.planning.connectivity import Unreachable, solve_exact, solve_tabu
 from tetherswarm.planning.sensor_motion import sensor_legs
 from tetherswarm.planning.tether_formation import (
@@ -165,10 +165,12 @@ def plan_tethers(
     The intermediate tether of ``C_i`` is the candidate tether of ``C_{i-1}`` to the new
     point, so the inner loop runs once per (configuration, connectivity point).
 
-    Allocation (:mod:`~tetherswarm.planning.allocation`): exact bottleneck assignment at the
-    first tether and at every switch, order kept between consecutive tethers to the same
-    point; ``allocation="ga"`` searches the switches jointly on eq. (4). When re-planning, the
-    first tether is always optimised (the planner does not know the current tether's order).
+    Allocation (:mod:`~tetherswarm.planning.allocation`, ``params.allocation``): the order
+    heuristic (order kept between consecutive tethers to the same point) with the switches
+    chosen per stage by exact bottleneck assignment (``"stagewise"``, old name ``"exact"``),
+    jointly on eq. (4) by the GA (``"ga"``), or by the whole-plan search of eq. (4)
+    (``"optimal"``; ``"optimal-full"`` over all of eq. 15). When re-planning, the first tether
+    is always free (the planner does not know the current tether's order).
     Sensor legs follow the visibility graph whatever ``path_method`` is.
     """
     params = params or PlannerParams()
@@ -240,12 +242,14 @@ def plan_tethers(
         )
         for t, (c, i, kind, rider) in enumerate(pending)
     ]
-    if params.allocation == "ga":
-        alloc = allocate_ga(
-            stages, p_start, avail, graph.distances, rng=np.random.default_rng(params.seed)
-        )
-    else:
-        alloc = allocate_exact(stages, p_start, avail, graph.distances)
+    alloc = allocate(
+        stages,
+        p_start,
+        avail,
+        graph.distances,
+        params.allocation,
+        rng=np.random.default_rng(params.seed),
+    )
     tethers = tuple(
         _to_tether(c, i, kind, alloc.sensors[t]) for t, (c, i, kind, _) in enumerate(pending)
     )
@@ -260,4 +264,6 @@ def plan_tethers(
         sensor_legs=legs,
         allocation_objective=alloc.objective,
         formation_cost=formation_cost,
+        allocation_method=alloc.method,
+        allocation_lower_bound=alloc.lower_bound,
     )

@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.models.swarm import SwarmConfiguration
+from tetherswarm.planning.allocation_exact import optimality_gap
 from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
@@ -32,8 +33,11 @@ class PlannerParams:
         Exact visibility graph (default) or the paper's RRT* (``ompl`` extra).
     connectivity_search : {"auto", "exhaustive", "tabu"}
         Outer loop of tether formation; ``auto`` is exhaustive for few candidates.
-    allocation : {"exact", "ga"}
-        Exact bottleneck assignment (default) or the paper's GA (``ga`` extra).
+    allocation : {"exact", "stagewise", "optimal", "optimal-full", "ga"}
+        ``"stagewise"`` (old name ``"exact"``, the default): the order heuristic with exact
+        bottleneck assignment at each switch; ``"optimal"``: eq. (4) minimised over the whole
+        plan in the heuristic's space; ``"optimal-full"``: over all of eq. (15); ``"ga"``: the
+        paper's GA (``ga`` extra). See docs/ALLOCATION.md.
     delta_overrides : tuple of (str, float)
         Empirical error-accumulation rates ``delta(L)`` of eq. (10), per connectivity point
         id, e.g. fitted by the Appendix A study; others come from the default formula.
@@ -47,7 +51,7 @@ class PlannerParams:
     clearance: float = 10.0
     path_method: Literal["visibility", "rrtstar"] = "visibility"
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = "auto"
-    allocation: Literal["exact", "ga"] = "exact"
+    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = "exact"
     delta_overrides: tuple[tuple[str, float], ...] = ()
     seed: int = 0
 
@@ -123,6 +127,12 @@ class Plan:
     formation_cost : float
         Objective of the outer loop: the sum of eq. (10) over the final tethers (nan if not
         computed).
+    allocation_method : str
+        What produced the allocation: ``"optimal"``, ``"optimal-full"``, ``"bounded"``,
+        ``"bounded-full"``, ``"stagewise"`` or ``"ga"`` (docs/ALLOCATION.md; empty if unknown).
+    allocation_lower_bound : float
+        Proven lower bound on the optimum of eq. (4) in the method's search space [mm] (nan if
+        unknown).
     """
 
     world: World
@@ -133,6 +143,13 @@ class Plan:
     sensor_legs: tuple[tuple[FloatArray, ...], ...]
     allocation_objective: float
     formation_cost: float = float("nan")
+    allocation_method: str = ""
+    allocation_lower_bound: float = float("nan")
+
+    @property
+    def allocation_gap(self) -> float:
+        """Optimality gap of the allocation, ``objective / lower_bound - 1`` (nan if unknown)."""
+        return optimality_gap(self.allocation_objective, self.allocation_lower_bound)
 
     def tether_indices(self, configuration: int) -> list[int]:
         """Return the indices of the tethers serving configuration ``i`` (intermediate first)."""

@@ -32,7 +32,8 @@ Schema (defaults in brackets; ``[x, y]`` in mm)::
                  sensor_feedback: true, max_sensor_corrections: 3, huber_threshold: 3.0,
                  prior_floor: 0.5, max_iterations: 50}
     planner: {safety_factor: 2.0, clearance: 10.0, path_method: visibility|rrtstar,
-              connectivity_search: auto|exhaustive|tabu, allocation: exact|ga,
+              connectivity_search: auto|exhaustive|tabu,
+              allocation: optimal|optimal-full|stagewise|exact|ga,
               delta_overrides: {L1: 0.01, ...}, seed: int [scenario seed]}
     events: [{kind: sensor_failure | switch_failure, configuration: i (1..n_c),
               member: "S3"}]                                                   [[]]

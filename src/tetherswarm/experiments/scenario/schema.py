@@ -301,7 +301,7 @@ class PlannerSpec(_Spec):
     clearance: Annotated[Finite, Field(ge=0.0)] = _PLANNER.clearance
     path_method: Literal["visibility", "rrtstar"] = _PLANNER.path_method
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = _PLANNER.connectivity_search
-    allocation: Literal["exact", "ga"] = _PLANNER.allocation
+    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = _PLANNER.allocation
     delta_overrides: dict[Str, Annotated[Finite, Field(gt=0.0)]] = Field(default_factory=dict)
     seed: Annotated[Int, Field(ge=0)] | None = None
 
