@@ -34,10 +34,10 @@ class PlannerParams:
     connectivity_search : {"auto", "exhaustive", "tabu"}
         Outer loop of tether formation; ``auto`` is exhaustive for few candidates.
     allocation : {"exact", "stagewise", "optimal", "optimal-full", "ga"}
-        ``"stagewise"`` (old name ``"exact"``, the default): the order heuristic with exact
-        bottleneck assignment at each switch; ``"optimal"``: eq. (4) minimised over the whole
-        plan in the heuristic's space; ``"optimal-full"``: over all of eq. (15); ``"ga"``: the
-        paper's GA (``ga`` extra). See docs/ALLOCATION.md.
+        ``"optimal"`` (default): eq. (4) minimised over the whole plan in the order
+        heuristic's space; ``"optimal-full"``: over all of eq. (15); ``"stagewise"`` (old name
+        ``"exact"``): the heuristic with exact bottleneck assignment at each switch; ``"ga"``:
+        the paper's GA (``ga`` extra). See docs/ALLOCATION.md.
     delta_overrides : tuple of (str, float)
         Empirical error-accumulation rates ``delta(L)`` of eq. (10), per connectivity point
         id, e.g. fitted by the Appendix A study; others come from the default formula.
@@ -51,7 +51,7 @@ class PlannerParams:
     clearance: float = 10.0
     path_method: Literal["visibility", "rrtstar"] = "visibility"
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = "auto"
-    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = "exact"
+    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = "optimal"
     delta_overrides: tuple[tuple[str, float], ...] = ()
     seed: int = 0
 
