@@ -18,6 +18,7 @@ import pytest
 
 from tetherswarm.errors import InfeasibleError
 from tetherswarm.planning.allocation import (
+    Allocation,
     Stage,
     allocate,
     allocate_exact,
@@ -101,13 +102,18 @@ def optimum(seed: int, space: str) -> tuple[float, float]:
     return exhaustive(stages, start, space)
 
 
+@functools.cache
+def searched(seed: int, space: str) -> Allocation:
+    stages, start = PLANS[seed]
+    return allocate_optimal(stages, start, range(len(start)), euclid, space=space)
+
+
 @pytest.mark.parametrize("space", ["heuristic", "full"])
 def test_equals_exhaustive_search_on_every_random_plan(space: str) -> None:
     mismatches = []
-    for seed, (stages, start) in enumerate(PLANS):
-        n_S = len(start)
+    for seed, (stages, _) in enumerate(PLANS):
         best, total = optimum(seed, space)
-        alloc = allocate_optimal(stages, start, range(n_S), euclid, space=space)
+        alloc = searched(seed, space)
         ok = (
             alloc.method == ("optimal" if space == "heuristic" else "optimal-full")
             and alloc.objective == pytest.approx(best, abs=1e-6)
@@ -123,8 +129,8 @@ def test_equals_exhaustive_search_on_every_random_plan(space: str) -> None:
 
 
 def test_travel_and_waypoints_match_the_sensors_it_reports() -> None:
-    for stages, start in PLANS[:40]:
-        alloc = allocate_optimal(stages, start, range(len(start)), euclid)
+    for seed, (stages, start) in enumerate(PLANS[:40]):
+        alloc = searched(seed, "heuristic")
         W = alloc.waypoints
         assert np.array_equal(W[:, 0], start)
         for k, st in enumerate(stages):
@@ -142,7 +148,7 @@ def test_never_worse_than_stagewise_and_lower_bounds_hold() -> None:
     for seed, (stages, start) in enumerate(PLANS):
         n_S = len(start)
         best, _ = optimum(seed, "heuristic")
-        opt = allocate_optimal(stages, start, range(n_S), euclid)
+        opt = searched(seed, "heuristic")
         sw = allocate_exact(stages, start, range(n_S), euclid)
         assert opt.objective <= sw.objective + 1e-9
         better += opt.objective < sw.objective - 1e-9
@@ -157,7 +163,7 @@ def test_never_worse_than_stagewise_and_lower_bounds_hold() -> None:
 def test_never_worse_than_the_ga() -> None:
     for seed, (stages, start) in enumerate(PLANS[:25]):
         n_S = len(start)
-        opt = allocate_optimal(stages, start, range(n_S), euclid)
+        opt = searched(seed, "heuristic")
         ga = allocate_ga(
             stages,
             start,
