@@ -158,8 +158,10 @@ def main() -> None:
     ap.add_argument("--small", type=int, default=200)
     ap.add_argument("--mid", type=int, default=20)
     args = ap.parse_args()
-    small(args.small)
-    mid(args.mid)
+    if args.small:
+        small(args.small)
+    if args.mid:
+        mid(args.mid)
 
 
 if __name__ == "__main__":

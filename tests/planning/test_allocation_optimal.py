@@ -191,6 +191,11 @@ def test_out_of_budget_returns_best_found_with_a_valid_bound() -> None:
         assert alloc.lower_bound <= best + 1e-9 <= alloc.objective + 2e-9
         assert alloc.objective <= sw.objective + 1e-9
         assert alloc.gap > 0
+        # Interrupted later, the bound of the unsearched branches must still hold.
+        for budget in (3, 10, 30):
+            part = allocate_optimal(stages, start, range(n_S), euclid, budget=budget)
+            assert part.lower_bound <= best + 1e-9 <= part.objective + 2e-9
+            assert (part.method == "optimal") == (part.lower_bound == part.objective)
     assert seen > 0
 
 

@@ -32,8 +32,9 @@ exact reductions: they drop only branches equivalent to one already searched.
 
 The search runs in two phases: the bottleneck (largest travel) first, then the least total
 travel among the plans with that bottleneck. Each phase has a budget of search nodes; a phase
-that exhausts it returns the best plan found and the lower bound of the root, so the caller can
-report the optimality gap.
+that exhausts it returns the best plan found and a lower bound: the larger of the root's bound
+and the least bound of the branches it left unsearched, so the caller can report the
+optimality gap.
 """
 
 from __future__ import annotations
@@ -67,7 +68,8 @@ class SearchResult:
         Its total travel [mm].
     lower_bound : float
         Proven lower bound on the optimal largest travel [mm]: ``objective`` when the
-        bottleneck phase finished, else the root bound.
+        bottleneck phase finished, else the larger of the root bound and the least bound of the
+        branches left unsearched.
     optimal : bool
         The bottleneck phase finished: ``objective`` is the optimum of eq. (4) in the space.
     total_optimal : bool
@@ -189,6 +191,8 @@ class _Search:
         self.budget = 0
         self.seen: set[tuple[object, ...]] = set()
         self.stack: list[IntArray] = []
+        self.open: list[list[float]] = []
+        self.interrupted_bound = -np.inf
 
     # --- bounds and comparisons -------------------------------------------------------
     def prune(self, lb_max: float, lb_tot: float) -> bool:
@@ -227,11 +231,13 @@ class _Search:
         self.budget = self.nodes + budget
         self.seen = set()
         self.stack = []
+        self.open = []
         slot = np.arange(self.m, dtype=np.int64)
         acc = np.zeros(self.m)
         try:
             self.stage(0, slot, acc)
         except _Budget:
+            self.interrupted_bound = self.open_bound()
             return False
         return True
 
@@ -302,21 +308,30 @@ class _Search:
         mins = C.min(axis=0)
         col = int(np.argmax(mins))
         lb_un = float(own[un].max(initial=0.0))
-        if self.prune(max(lb_assigned, float(mins[col]), lb_un), lb_tot):
+        node_lb = max(lb_assigned, float(mins[col]), lb_un)
+        if self.prune(node_lb, lb_tot):
             return
         b = free[col]
         order = np.argsort(C[:, col], kind="stable")
         tried: set[tuple[int, float]] = set()
-        rest = free[:col] + free[col + 1 :]
+        choices: list[tuple[int, float]] = []  # (sensor, cost), cheapest first, one per class
         for r in order:
             c = float(C[r, col])
             if not np.isfinite(c):
                 break
             s = int(un[r])
             key = (int(cls[s]), float(acc[s]))
-            if key in tried:
-                continue
-            tried.add(key)
+            if key not in tried:
+                tried.add(key)
+                choices.append((s, c))
+        rest = free[:col] + free[col + 1 :]
+        # Open branches for the bound of an interrupted search: [node bound, cost of the
+        # branch being searched, cost of the cheapest branch not yet searched].
+        entry = [node_lb, np.inf, np.inf]
+        self.open.append(entry)
+        for i, (s, c) in enumerate(choices):
+            entry[1] = c
+            entry[2] = choices[i + 1][1] if i + 1 < len(choices) else np.inf
             new_slot[s] = b
             self.fill(
                 k,
@@ -330,6 +345,21 @@ class _Search:
                 own,
             )
             new_slot[s] = -1
+        self.open.pop()
+
+    def open_bound(self) -> float:
+        """Lower bound on eq. (4) over what an interrupted phase-1 search left unsearched.
+
+        Every branch not yet searched lies under an open entry: its bound is at least the
+        larger of its node's bound and its own cost; the branch searched last (under the
+        deepest entry) was interrupted, so it counts too.
+        """
+        lb = self.best_max
+        for e in self.open:
+            lb = min(lb, max(e[0], e[2]))
+        if self.open:
+            lb = min(lb, max(self.open[-1][0], self.open[-1][1]))
+        return float(lb)
 
 
 def root_lower_bound(legs: Sequence[FloatArray], n_nodes: Sequence[int], m: int) -> float:
@@ -386,10 +416,15 @@ def search_allocation(
             search.best_slots = tuple(np.asarray(s, dtype=np.int64).copy() for s in incumbent)
     root = search.root_bound()
     optimal = search.run(1, budget)
+    lower = search.best_max
+    if not optimal:
+        lower = min(max(root, search.interrupted_bound), search.best_max)
+        # The unsearched branches cannot beat the best plan: it is optimal all the same.
+        optimal = bool(lower >= search.best_max - search.tol)
+        lower = search.best_max if optimal else lower
     total_optimal = False
     if optimal and np.isfinite(search.best_max):
         total_optimal = search.run(2, tie_budget)
-    lower = search.best_max if optimal else min(root, search.best_max)
     return SearchResult(
         slots=search.best_slots,
         objective=search.best_max,
