@@ -19,7 +19,6 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import json
-import math
 import os
 import select
 import signal
@@ -33,13 +32,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
 from tetherswarm.errors import TetherswarmError
+from tetherswarm.experiments.statistics import CONFIDENCE, METHODS, metric_interval, metric_range
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
-
-#: Confidence level of every interval the studies report (the paper's 99 %).
-CONFIDENCE = 0.99
 
 #: Pending trials up to which a study runs in-process when ``--jobs`` is not given: starting
 #: workers (each importing numpy, scipy and the package) costs more than it saves.
@@ -131,47 +127,14 @@ class TrialFailed(TetherswarmError):
 
 
 # --- statistics ------------------------------------------------------------------------------
-def mean_ci(
-    samples: ArrayLike, level: float = CONFIDENCE
-) -> tuple[float, float | None, float | None, float | None]:
-    """Sample mean, sample standard deviation and Student-t interval of the mean.
-
-    Parameters
-    ----------
-    samples : (n,) array_like
-        Finite values.
-    level : float
-        Confidence level of the interval.
-
-    Returns
-    -------
-    mean, std, lo, hi : float
-        ``std`` uses ``ddof=1``; ``[lo, hi] = mean -/+ t_{(1+level)/2, n-1} std / sqrt(n)``.
-        ``std``, ``lo`` and ``hi`` are None when ``n < 2``.
-
-    >>> m, s, lo, hi = mean_ci([1.0, 2.0, 3.0], level=0.95)
-    >>> m, s, round(lo, 4), round(hi, 4)
-    (2.0, 1.0, -0.4841, 4.4841)
-    """
-    from scipy.stats import t as student_t
-
-    x = np.asarray(samples, dtype=float).reshape(-1)
-    n = len(x)
-    if n == 0:
-        raise ValueError("mean_ci: no samples")
-    mean = float(np.mean(x))
-    if n < 2:
-        return mean, None, None, None
-    std = float(np.std(x, ddof=1))
-    half = float(student_t.ppf(0.5 * (1.0 + level), n - 1)) * std / math.sqrt(n)
-    return mean, std, mean - half, mean + half
-
-
 def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict[str, Any]]:
     """Aggregate stored rows over trials: one summary row per strategy, configuration, metric.
 
     Rows appear in the order their (strategy, configuration, metric) first appears in the
-    trial-ordered stream; undefined values (None) are left out of ``n``.
+    trial-ordered stream; undefined values (None) are left out of ``n``. Each row's interval
+    respects its metric's range (:func:`~tetherswarm.experiments.statistics.metric_interval`):
+    Wilson for fractions, Student t on the log scale for non-negative metrics; ``interval``
+    names the method.
     """
     groups: dict[tuple[str, int | None, str], list[float]] = {}
     for r in rows:
@@ -182,10 +145,10 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
     out = []
     for (strategy, configuration, metric), values in groups.items():
         if values:
-            mean, std, lo, hi = mean_ci(values, level)
+            mean, std, lo, hi, method = metric_interval(values, metric, level)
             ci = None if lo is None else [lo, hi]
         else:
-            mean, std, ci = None, None, None
+            mean, std, ci, method = None, None, None, METHODS[metric_range(metric)]
         out.append(
             {
                 "strategy": strategy,
@@ -194,6 +157,7 @@ def summarize(rows: Iterable[StoredRow], level: float = CONFIDENCE) -> list[dict
                 "mean": mean,
                 "std": std,
                 "ci99": ci,
+                "interval": method,
                 "n": len(values),
             }
         )
@@ -348,6 +312,10 @@ def open_executor(
 
 
 # --- trials ----------------------------------------------------------------------------------
+#: Modules of the built-in studies (``studies`` registers the paper's, ``faults`` its own).
+BUILTIN_STUDY_MODULES = ("tetherswarm.experiments.studies", "tetherswarm.experiments.faults")
+
+
 def get_study(name: str, module: str | None = None) -> Study:
     """Return the registered study ``name`` (importing ``module``, which registers it).
 
@@ -367,8 +335,13 @@ def get_study(name: str, module: str | None = None) -> Study:
     try:
         return registry[name]
     except KeyError:
+        for module_name in BUILTIN_STUDY_MODULES:  # list the studies of every built-in module
+            importlib.import_module(module_name)
         known = ", ".join(sorted(registry))
-        raise TetherswarmError(f"unknown experiment {name!r}; known: {known}") from None
+        raise TetherswarmError(
+            f"unknown experiment {name!r}; known: {known}, and calibrate (the motion-noise "
+            "calibration)"
+        ) from None
 
 
 def run_trial(
@@ -440,10 +413,32 @@ class StudyRun:
         return self.computed / self.seconds if self.computed and self.seconds > 0 else 0.0
 
 
-def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> dict[str, Any]:
+#: Identifies the format of ``summary.json`` and its version (1: no ``format`` key, Student-t
+#: intervals for every metric, no ``versions``).
+SUMMARY_FORMAT = "tetherswarm.summary/2"
+
+
+def software_versions(code: str = "") -> dict[str, str]:
+    """Versions of what computed a summary: tetherswarm (``code``), Python, numpy, scipy."""
+    import platform
+
+    import scipy
+
+    return {
+        "tetherswarm": code or code_version(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+    }
+
+
+def build_summary(
+    study: Study, prepared: Prepared, rows: list[StoredRow], code: str = ""
+) -> dict[str, Any]:
     """Build the ``summary.json`` content of a study from its stored rows."""
     summary_rows = summarize(rows)
     summary: dict[str, Any] = {
+        "format": SUMMARY_FORMAT,
         "experiment": study.name,
         "title": study.title,
         "runs": prepared.runs,
@@ -451,6 +446,7 @@ def build_summary(study: Study, prepared: Prepared, rows: list[StoredRow]) -> di
         "trials": len({r.trial for r in rows}),
         **{k: prepared.identity[k] for k in ("scenario", "scenario_hash", "settings")},
         "confidence": CONFIDENCE,
+        "versions": software_versions(code),
         "rows": summary_rows,
     }
     if study.extras is not None:
@@ -585,7 +581,7 @@ def run_study(
                             ) from exc
                         top_up()
         rows = list(db.rows(prepared.runs))
-        summary = build_summary(study, prepared, rows)
+        summary = build_summary(study, prepared, rows, code)
         path = db.path
     return StudyRun(
         summary=summary,
