@@ -35,6 +35,7 @@ class Strategy(StrEnum):
     tether = "tether"
     open_loop = "open-loop"
     static = "static"
+    inchworm = "inchworm"
 
 
 class Estimator(StrEnum):
