@@ -1,0 +1,1 @@
+"""Readers and writers of recorded multi-robot data sets (real robots' logs)."""

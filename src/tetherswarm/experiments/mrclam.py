@@ -1,0 +1,533 @@
+"""``tetherswarm experiment mrclam --data DIR``: swarm localization on a real MRCLAM run.
+
+The experiment layer is the only one that reads the run's ground truth. It uses it twice:
+
+- **calibration** (:func:`calibrate`): the noise model of odometry and readings, and the
+  per-robot bearing biases, fitted against the truth on the first ``calibration`` seconds of
+  the run only (the way a lab characterises a sensor);
+- **scoring** (:func:`score`): every figure is computed on the rest of the run.
+
+The estimators (:mod:`tetherswarm.estimation.recorded`) see only odometry, readings, the
+landmark map and the initial poses. :func:`run_mrclam` runs dead reckoning, the causal joint
+filter and the smoother with all landmarks known, then the one-landmark question (each
+landmark in turn the only one whose readings are kept; robots reach it through each other's
+readings) and returns a JSON-serialisable summary.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import minimize
+
+from tetherswarm.datasets.mrclam import MrclamLog, read_log
+from tetherswarm.errors import TetherswarmError
+from tetherswarm.estimation.recorded import (
+    RecordedEstimate,
+    RecordedInputs,
+    RecordedNoise,
+    dead_reckoning,
+    filter_causal,
+    make_epochs,
+    relative,
+    smooth,
+)
+from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.models.sensing import SensingModel
+
+FloatArray = NDArray[np.float64]
+
+#: Candidate factors on the odometry's variances and the readings' sigmas (:func:`calibrate`).
+MOTION_INFLATIONS = (1.0, 3.0, 10.0, 30.0, 100.0)
+READING_INFLATIONS = (1.0, 1.5, 2.0, 3.0)
+#: 95 % quantile of chi-square with 2 degrees of freedom: the position bound's level.
+CHI2_2_95 = 5.991
+
+
+# --- truth (experiment layer only) ------------------------------------------------------------
+def truth_at(log: MrclamLog, t: FloatArray) -> FloatArray:
+    """Ground-truth poses ``(len(t), R, 3)`` interpolated at ``t`` [s] (headings wrapped)."""
+    out = np.empty((len(t), len(log.robots), 3))
+    for i, r in enumerate(log.robots):
+        g = r.groundtruth
+        out[:, i, 0] = np.interp(t, g[:, 0], g[:, 1])
+        out[:, i, 1] = np.interp(t, g[:, 0], g[:, 2])
+        out[:, i, 2] = wrap_angle(np.interp(t, g[:, 0], np.unwrap(g[:, 3])))
+    return out
+
+
+def inputs_from_log(
+    log: MrclamLog, *, landmarks: Sequence[int] | None = None, reading_delay: float = 0.0,
+    odometry_delay: float = 0.0,
+) -> RecordedInputs:
+    """Return what the estimators may see of ``log``: no ground truth but the initial poses.
+
+    ``landmarks`` (subject numbers): keep only these as known references and drop the
+    readings of all others (None: all). ``reading_delay`` [s] is subtracted from the
+    readings' time stamps (a calibrated camera latency).
+    """
+    t_start = log.t_start
+    keep = log.landmark_ids if landmarks is None else np.asarray(landmarks, dtype=np.int64)
+    sel = np.isin(log.landmark_ids, keep)
+    meas = []
+    n = len(log.robots)
+    for r in log.robots:
+        m = r.measurements
+        subj = m[:, 1].astype(np.int64)
+        m = m[(subj >= 1) & ((subj <= n) | np.isin(subj, keep))].copy()
+        m[:, 0] -= reading_delay
+        meas.append(m)
+    X0 = truth_at(log, np.array([t_start]))[0]
+    return RecordedInputs(
+        odometry=tuple(r.odometry + np.array([odometry_delay, 0.0, 0.0]) for r in log.robots),
+        measurements=tuple(meas),
+        p_GL=log.p_GL[sel],
+        landmark_ids=log.landmark_ids[sel],
+        X_GR0=X0,
+        t_start=t_start,
+        t_end=log.t_end,
+    )
+
+
+# --- calibration ------------------------------------------------------------------------------
+def _bias_nll(params: FloatArray, series: list[tuple[FloatArray, FloatArray]], h: float) -> float:
+    """Negative log-likelihood of heading errors under bias AR(1) + white noise (a 1-D KF)."""
+    sb, tau, qt, qr = np.exp(params)
+    phi = np.exp(-h / tau)
+    qb = sb**2 * (1.0 - phi**2)
+    nll = 0.0
+    for y, rho in series:
+        b, P = 0.0, sb**2
+        rv = qt * h + qr * rho
+        for k in range(len(y)):
+            if np.isfinite(y[k]):
+                S = h * h * P + rv[k]
+                nu = y[k] - h * b
+                K = P * h / S
+                b += K * nu
+                P = (1.0 - K * h) * P
+                nll += 0.5 * (np.log(S) + nu * nu / S)
+            b = phi * b
+            P = phi * phi * P + qb
+    return float(nll)
+
+
+def _gauss_nll(params: FloatArray, e: FloatArray, h: FloatArray, s: FloatArray) -> float:
+    a, c = np.exp(params)
+    v = a * h + c * s
+    return float(0.5 * np.sum(np.log(v) + e * e / v))
+
+
+def _robust_sigma(e: FloatArray) -> float:
+    return float(1.4826 * np.median(np.abs(e - np.median(e)))) if len(e) else 0.0
+
+
+def fit_odometry_delay(log: MrclamLog, t_cal: float, *, max_delay: float = 0.5) -> float:
+    """Fit the lag [s] of the true turn rate behind the logged one on ``[t_start, t_cal)``.
+
+    Grid search (10 ms) of the shift minimising the squared difference between the
+    ground truth's turn rate (smoothed over 0.2 s) and the shifted odometry's, all robots.
+    """
+    tg = np.arange(log.t_start + max_delay, t_cal, 0.02)
+    if len(tg) < 50:
+        return 0.0
+    lags = np.arange(-max_delay, max_delay + 1e-9, 0.01)
+    cost = np.zeros(len(lags))
+    kernel = np.ones(10) / 10.0
+    for r in log.robots:
+        g = r.groundtruth
+        wg = np.convolve(np.gradient(np.interp(tg, g[:, 0], np.unwrap(g[:, 3])), tg), kernel,
+                         "same")
+        o = r.odometry
+        for q, lag in enumerate(lags):
+            j = np.clip(np.searchsorted(o[:, 0], tg - lag, side="right") - 1, 0, len(o) - 1)
+            wo = np.where(tg - lag < o[0, 0], 0.0, o[j, 2])
+            cost[q] += float(np.sum((wg - wo)[5:-5] ** 2))
+    return float(lags[int(np.argmin(cost))])
+
+
+def calibrate(
+    log: MrclamLog, *, step: float = 0.25, calibration: float = 120.0
+) -> tuple[RecordedNoise, dict[str, Any]]:
+    """Fit the noise model against ground truth on ``[t_start, t_start + calibration)`` only.
+
+    Returns the model and a report (sample counts, outlier fractions, fitted values).
+    """
+    t_cal = log.t_start + calibration
+    odometry_delay = fit_odometry_delay(log, t_cal)
+    ep = make_epochs(inputs_from_log(log, odometry_delay=odometry_delay), step)
+    kc = int(np.searchsorted(ep.t, t_cal, side="left"))
+    if kc < 8:
+        raise TetherswarmError(f"--calibration: {calibration} s holds fewer than 8 epochs")
+    gt = truth_at(log, ep.t[:kc])
+    d_gt = relative(gt[:-1], gt[1:])
+    d_gt[..., 2] = wrap_angle(d_gt[..., 2])
+    delta = ep.delta[: kc - 1]
+    h = float(np.median(np.diff(ep.t)))
+    e = d_gt - delta
+    e[..., 2] = wrap_angle(e[..., 2])
+    dist, turn = ep.dist[: kc - 1], ep.turn[: kc - 1]
+    R = ep.n_robots
+    # Heading: turn-rate bias (AR(1)) plus white noise per time and per radian turned, by
+    # maximum likelihood; a Vicon glitch (beyond 8 robust sigma) is a missing sample.
+    eth = e[..., 2].copy()
+    eth[np.abs(eth) > 8.0 * _robust_sigma(eth.ravel()) + 1e-6] = np.nan
+    series = [(eth[:, i], turn[:, i]) for i in range(R)]
+    x0 = np.log([0.02, 20.0, 1e-5, 1e-4])
+    fit = minimize(_bias_nll, x0, args=(series, h), method="Nelder-Mead",
+                   options=dict(maxiter=600, xatol=1e-3, fatol=1e-3))
+    sb, tau, qt, qr = np.exp(fit.x)
+    tau = float(min(tau, 10.0 * calibration))  # beyond the slice it is not identifiable
+    # Translation: variance per second and per mm, along-track and lateral.
+    hh = np.broadcast_to(np.diff(ep.t[:kc])[:, None], dist.shape).ravel()
+    trans = []
+    for c in (0, 1):
+        ec = e[..., c].ravel()
+        ok = np.abs(ec) <= 8.0 * _robust_sigma(ec) + 1e-6
+        f = minimize(_gauss_nll, np.log([1.0, 0.1]), args=(ec[ok], hh[ok], dist.ravel()[ok]),
+                     method="Nelder-Mead", options=dict(maxiter=400))
+        trans.append(np.exp(f.x))
+    readings = _calibrate_readings(log, t_cal)
+    noise = RecordedNoise(
+        x_time=float(trans[0][0]), x_dist=float(trans[0][1]),
+        y_time=float(trans[1][0]), y_dist=float(trans[1][1]),
+        theta_time=float(qt), theta_turn=float(qr), bias_sigma=float(sb), bias_tau=tau,
+        odometry_delay=odometry_delay, **readings.pop("fields"),
+    )
+    # Consistency: the factors on the odometry's variances and the readings' sigmas under
+    # which the causal filter's position error on the slice is most likely (the mean of
+    # log det P + NEES over the slice's epochs after the first 20 s: a proper score, which
+    # rewards both accuracy and a bound that means what it says).
+    inputs_cal = inputs_from_log(log, reading_delay=noise.reading_delay,
+                                 odometry_delay=odometry_delay)
+    ep_cal = make_epochs(dataclasses.replace(inputs_cal, t_end=min(t_cal, log.t_end)), step)
+    truth_cal = truth_at(log, ep_cal.t)
+    settle = ep_cal.t >= log.t_start + min(20.0, calibration / 4)
+    scores = {}
+    for km in MOTION_INFLATIONS:
+        for kr in READING_INFLATIONS:
+            est = filter_causal(ep_cal, dataclasses.replace(
+                noise, motion_inflation=km, reading_inflation=kr))
+            e = (est.x[settle, :, :2] - truth_cal[settle, :, :2]).reshape(-1, 2)
+            P = est.P[settle, :, :2, :2].reshape(-1, 2, 2)
+            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(P), e)
+            scores[(km, kr)] = (float(np.mean(np.log(np.linalg.det(P)) + nees)),
+                                float(np.mean(nees)))
+    km, kr = min(scores, key=lambda q: scores[q][0])
+    noise = dataclasses.replace(noise, motion_inflation=float(km), reading_inflation=float(kr))
+    report = {
+        "calibration_s": calibration,
+        "slice_score_nees_by_inflation": {f"{a}x{b}": v for (a, b), v in scores.items()},
+        "epochs": int(kc),
+        **readings,
+        "heading_fit_converged": bool(fit.success),
+    }
+    return noise, report
+
+
+def _reading_residuals(log: MrclamLog, t_lo: float, t_hi: float) -> dict[str, FloatArray]:
+    """Residuals of the readings in ``[t_lo, t_hi)`` against the truth at their instants."""
+    R = len(log.robots)
+    lm_index = {int(s): j for j, s in enumerate(log.landmark_ids)}
+    cols: dict[str, list[FloatArray]] = {k: [] for k in ("obs", "subj", "r", "er", "eb", "w")}
+    for i, rl in enumerate(log.robots):
+        m = rl.measurements
+        m = m[(m[:, 0] >= t_lo) & (m[:, 0] < t_hi) & (m[:, 1] >= 1) & (m[:, 1] != i + 1)]
+        if not len(m):
+            continue
+        allp = truth_at(log, m[:, 0])
+        Xo = allp[:, i]
+        subj = m[:, 1].astype(np.int64)
+        robot = subj <= R
+        p_s = np.empty((len(m), 2))
+        p_s[robot] = allp[np.flatnonzero(robot), subj[robot] - 1, :2]
+        p_s[~robot] = log.p_GL[[lm_index[int(v)] for v in subj[~robot]]]
+        d = p_s - Xo[:, :2]
+        rt = np.hypot(d[:, 0], d[:, 1])
+        bt = np.arctan2(d[:, 1], d[:, 0]) - Xo[:, 2]
+        g = rl.groundtruth
+        th = np.unwrap(g[:, 3])
+        w = np.interp(m[:, 0], (g[1:, 0] + g[:-1, 0]) / 2, np.diff(th) / np.diff(g[:, 0]))
+        for k, v in (("obs", np.full(len(m), i)), ("subj", subj), ("r", rt),
+                     ("er", m[:, 2] - rt), ("eb", wrap_angle(m[:, 3] - bt)), ("w", w)):
+            cols[k].append(np.asarray(v, dtype=float))
+    if not cols["r"]:
+        raise TetherswarmError("calibration: no readings in the calibration slice")
+    return {k: np.concatenate(v) for k, v in cols.items()}
+
+
+def _ridge(A: FloatArray, y: FloatArray, w: FloatArray, prior: FloatArray
+           ) -> tuple[FloatArray, FloatArray]:
+    """Weighted least squares with independent zero-mean priors (inf: none); mean, variances."""
+    H = A.T @ (A * w[:, None])
+    fin = np.isfinite(prior)
+    H[np.flatnonzero(fin), np.flatnonzero(fin)] += 1.0 / prior[fin] ** 2
+    Hi = np.linalg.inv(H + 1e-12 * np.eye(len(H)))
+    return Hi @ (A.T @ (w * y)), np.diag(Hi).copy()
+
+
+def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
+    """Range and bearing models of the readings in the calibration slice.
+
+    Bearing: ``z - b_true = beta[observer] + gamma[subject] + delay * omega + noise``;
+    range: ``z - r_true = (scale + alpha[subject]) * r + offset + noise``, the subject terms
+    with a zero-mean prior whose spread is estimated from the subjects themselves
+    (empirical Bayes), so that a subject seen rarely is shrunk to the common model and keeps
+    that spread as its uncertainty. Sigmas (constant plus proportional to range, robots and
+    landmarks apart) by maximum likelihood on the inliers; outliers beyond chi2_2 99.9 %.
+    """
+    res = _reading_residuals(log, log.t_start, t_cal)
+    R = len(log.robots)
+    n_subj = R + len(log.landmark_ids)
+    obs = res["obs"].astype(int)
+    subj = res["subj"].astype(int)
+    rt, er, eb, w = res["r"], res["er"], res["eb"], res["w"]
+    robot = subj <= R
+    n = len(rt)
+    inl = (np.abs(eb - np.median(eb)) < 5 * _robust_sigma(eb)) & (
+        np.abs(er - np.median(er)) < 5 * _robust_sigma(er))
+    sr = {True: [_robust_sigma(er[robot]) if robot.any() else 50.0, 0.0],
+          False: [_robust_sigma(er[~robot]) if (~robot).any() else 50.0, 0.0]}
+    sbear = {True: _robust_sigma(eb[robot]) if robot.any() else 0.01,
+             False: _robust_sigma(eb[~robot]) if (~robot).any() else 0.01}
+    prior_g, prior_a = 0.01, 0.02
+    Ab = np.zeros((n, R + n_subj + 1))
+    Ab[np.arange(n), obs] = 1.0
+    Ab[np.arange(n), R + subj - 1] = 1.0
+    Ab[:, -1] = w
+    Ar = np.zeros((n, n_subj + 2))
+    Ar[np.arange(n), subj - 1] = rt
+    Ar[:, -2] = rt
+    Ar[:, -1] = 1.0
+    for _ in range(5):
+        sig_b = np.where(robot, sbear[True], sbear[False])
+        sig_r = np.where(robot, sr[True][0] + sr[True][1] * rt, sr[False][0] + sr[False][1] * rt)
+        # The observer's bias needs no prior; one subject term is fixed by the prior alone.
+        pb = np.concatenate([np.full(R, 0.1), np.full(n_subj, prior_g), [np.inf]])
+        cb, vb = _ridge(Ab[inl], eb[inl], 1.0 / sig_b[inl] ** 2, pb)
+        pr = np.concatenate([np.full(n_subj, prior_a), [np.inf, np.inf]])
+        cr, vr = _ridge(Ar[inl], er[inl], 1.0 / sig_r[inl] ** 2, pr)
+        seen = np.bincount(subj[inl] - 1, minlength=n_subj) >= 10
+        g, a = cb[R:R + n_subj], cr[:n_subj]
+        if seen.sum() >= 3:
+            prior_g = float(np.sqrt(max(float(np.mean(g[seen] ** 2)), 1e-6)))
+            prior_a = float(np.sqrt(max(float(np.mean(a[seen] ** 2)), 1e-6)))
+        eb_c = eb - Ab @ cb
+        er_c = er - Ar @ cr
+        for kind in (True, False):
+            sel = inl & (robot == kind)
+            if sel.sum() < 10:
+                continue
+            sbear[kind] = _robust_sigma(eb_c[sel])
+            rr, ee = rt[sel], er_c[sel]
+
+            def nll(p: FloatArray, rr: FloatArray = rr, ee: FloatArray = ee) -> float:
+                s = np.exp(p[0]) + np.exp(p[1]) * rr
+                return float(np.sum(np.log(s) + 0.5 * (ee / s) ** 2))
+
+            f = minimize(nll, np.log([max(sr[kind][0], 1.0), max(sr[kind][1], 1e-3)]),
+                         method="Nelder-Mead")
+            sr[kind] = [float(v) for v in np.exp(f.x)]
+        sig_b = np.where(robot, sbear[True], sbear[False])
+        sig_r = np.where(robot, sr[True][0] + sr[True][1] * rt, sr[False][0] + sr[False][1] * rt)
+        inl = (eb_c / sig_b) ** 2 + (er_c / sig_r) ** 2 <= 13.8
+    fields = {
+        "range_sigma0": sr[False][0], "range_sigma_slope": sr[False][1],
+        "robot_range_sigma0": sr[True][0], "robot_range_sigma_slope": sr[True][1],
+        "range_scale": float(cr[-2]), "range_offset": float(cr[-1]),
+        "bearing_sigma": float(sbear[False]), "robot_bearing_sigma": float(sbear[True]),
+        "bearing_bias": tuple(float(v) for v in cb[:R]),
+        "subject_range_scale": tuple(float(v) for v in cr[:n_subj]),
+        "subject_bearing_bias": tuple(float(v) for v in cb[R:R + n_subj]),
+        "subject_scale_sigma": tuple(float(np.sqrt(v)) for v in vr[:n_subj]),
+        "subject_bearing_sigma": tuple(float(np.sqrt(v)) for v in vb[R:R + n_subj]),
+        "reading_delay": float(cb[-1]),
+    }
+    return {
+        "fields": fields,
+        "readings": int(n),
+        "reading_outlier_fraction": float(np.mean(~inl)),
+        "subject_scale_spread": prior_a,
+        "subject_bearing_spread": prior_g,
+    }
+
+
+# --- scoring ----------------------------------------------------------------------------------
+def score(
+    t: FloatArray, truth: FloatArray, X: FloatArray, P: FloatArray | None, t_eval: float
+) -> list[dict[str, float | None]]:
+    """Per robot: RMSE, errors at 60 s / 300 s after ``t_eval`` and at the end, NEES, coverage.
+
+    ``X`` (N, R, >=3) estimates, ``P`` (N, R, >=2, >=2) covariances (None: no bound).
+    """
+    ev = t >= t_eval
+    out = []
+    for i in range(truth.shape[1]):
+        e = X[ev, i, :2] - truth[ev, i, :2]
+        eh = wrap_angle(X[ev, i, 2] - truth[ev, i, 2])
+        en = np.hypot(e[:, 0], e[:, 1])
+        te = t[ev]
+
+        def at(dt: float, en: FloatArray = en, te: FloatArray = te) -> float | None:
+            if te[-1] < te[0] + dt:
+                return None
+            return float(en[np.searchsorted(te, te[0] + dt)])
+
+        row: dict[str, float | None] = {
+            "robot": float(i + 1),
+            "rmse_position_mm": float(np.sqrt(np.mean(en**2))),
+            "rmse_heading_rad": float(np.sqrt(np.mean(eh**2))),
+            "error_60s_mm": at(60.0),
+            "error_300s_mm": at(300.0),
+            "error_end_mm": float(en[-1]),
+            "nees_position": None,
+            "coverage95": None,
+        }
+        if P is not None:
+            Pp = P[ev, i, :2, :2]
+            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(Pp), e)
+            row["nees_position"] = float(np.mean(nees))
+            row["coverage95"] = float(np.mean(nees <= CHI2_2_95))
+        out.append(row)
+    return out
+
+
+def _mean_row(rows: list[dict[str, float | None]]) -> dict[str, float | None]:
+    keys = [k for k in rows[0] if k != "robot"]
+    mean: dict[str, float | None] = {}
+    for k in keys:
+        vals = [r[k] for r in rows if r[k] is not None]
+        mean[k] = float(np.mean(vals)) if vals else None  # type: ignore[arg-type]
+    return mean
+
+
+# --- the experiment ---------------------------------------------------------------------------
+@dataclasses.dataclass(frozen=True)
+class MrclamOptions:
+    """Options of :func:`run_mrclam`.
+
+    Parameters
+    ----------
+    step : float
+        Epoch length [s].
+    calibration : float
+        Length [s] of the calibration slice at the start of the run.
+    one_landmark : bool
+        Also run the one-landmark sweep (each of the 15 landmarks in turn).
+    sweep_smoother : bool
+        Run the smoother in the one-landmark sweep too (the causal filter always runs; off
+        by default to keep a run to a few minutes on a shared machine).
+    """
+
+    step: float = 0.25
+    calibration: float = 120.0
+    one_landmark: bool = True
+    sweep_smoother: bool = False
+
+
+@dataclasses.dataclass
+class MrclamRun:
+    """Everything :func:`run_mrclam` computed (the summary plus arrays for the pictures)."""
+
+    summary: dict[str, Any]
+    t: FloatArray
+    truth: FloatArray
+    estimates: dict[str, tuple[FloatArray, FloatArray | None]]
+    t_eval: float
+
+
+def _noise_report(noise: RecordedNoise) -> dict[str, Any]:
+    d = dataclasses.asdict(noise)
+    d["bearing_bias"] = list(noise.bearing_bias)
+    return d
+
+
+def run_mrclam(data: str | Path | MrclamLog, options: MrclamOptions | None = None) -> MrclamRun:
+    """Run the whole study on one MRCLAM run (a folder, or a log already read)."""
+    opt = MrclamOptions() if options is None else options
+    t_begin = time.perf_counter()
+    log = data if isinstance(data, MrclamLog) else read_log(data)
+    if log.t_end - log.t_start <= opt.calibration + 10.0 * opt.step:
+        raise TetherswarmError(
+            f"--data: the run lasts {log.t_end - log.t_start:.1f} s, too short for a "
+            f"{opt.calibration} s calibration slice and an evaluation part"
+        )
+    t_eval = log.t_start + opt.calibration
+    noise, cal_report = calibrate(log, step=opt.step, calibration=opt.calibration)
+    delays = {"reading_delay": noise.reading_delay, "odometry_delay": noise.odometry_delay}
+    ep = make_epochs(inputs_from_log(log, reading_delay=delays["reading_delay"],
+                                     odometry_delay=delays["odometry_delay"]), opt.step)
+    truth = truth_at(log, ep.t)
+    timings: dict[str, float] = {}
+    estimates: dict[str, tuple[FloatArray, FloatArray | None]] = {}
+
+    def timed(name: str, fn: Any) -> Any:
+        t0 = time.perf_counter()
+        v = fn()
+        timings[name] = round(time.perf_counter() - t0, 2)
+        return v
+
+    estimates["dead_reckoning"] = (timed("dead_reckoning", lambda: dead_reckoning(ep)), None)
+    causal: RecordedEstimate = timed("joint_causal", lambda: filter_causal(ep, noise))
+    estimates["joint_causal"] = (causal.x, causal.P)
+    sm: RecordedEstimate = timed("joint_smoother", lambda: smooth(ep, noise, causal.x))
+    estimates["joint_smoother"] = (sm.x, sm.P)
+    results: dict[str, Any] = {}
+    for name, (X, P) in estimates.items():
+        rows = score(ep.t, truth, X, P, t_eval)
+        results[name] = {"robots": rows, "mean": _mean_row(rows)}
+    sweep: dict[str, Any] = {}
+    if opt.one_landmark:
+        for lid in log.landmark_ids:
+            inp1 = inputs_from_log(log, landmarks=[int(lid)], reading_delay=delays["reading_delay"],
+                                   odometry_delay=delays["odometry_delay"])
+            ep1 = make_epochs(inp1, opt.step)
+            c1 = filter_causal(ep1, noise)
+            entry: dict[str, Any] = {"readings": len(ep1.k)}
+            r1 = score(ep1.t, truth, c1.x, c1.P, t_eval)
+            entry["joint_causal"] = {"robots": r1, "mean": _mean_row(r1)}
+            if opt.sweep_smoother:
+                s1 = smooth(ep1, noise, c1.x)
+                r2 = score(ep1.t, truth, s1.x, s1.P, t_eval)
+                entry["joint_smoother"] = {"robots": r2, "mean": _mean_row(r2)}
+            sweep[str(int(lid))] = entry
+    sensing = SensingModel()
+    summary = {
+        "experiment": "mrclam",
+        "run": log.name,
+        "epochs": int(ep.n_epochs),
+        "step_s": opt.step,
+        "t_eval_s": t_eval - log.t_start,
+        "duration_s": log.t_end - log.t_start,
+        "readings": len(ep.k),
+        "misread_dropped": [r.misread for r in log.robots],
+        "calibration": cal_report,
+        "noise_fitted": _noise_report(noise),
+        "sensing_model_defaults": {
+            "sigma_distance_mm": sensing.sigma_distance,
+            "sigma_bearing_rad": sensing.sigma_bearing,
+            "sensing_range_mm": sensing.sensing_range,
+        },
+        "paper": "not run on recorded data (see docs/MRCLAM.md)",
+        "all_landmarks": results,
+        "one_landmark": sweep,
+        "seconds": timings | {"total": round(time.perf_counter() - t_begin, 2)},
+    }
+    return MrclamRun(summary, ep.t, truth, estimates, t_eval)
+
+
+def write_summary(run: MrclamRun, out: Path) -> Path:
+    """Write ``out/summary.json``; return its path."""
+    out.mkdir(parents=True, exist_ok=True)
+    p = out / "summary.json"
+    p.write_text(json.dumps(run.summary, indent=1, allow_nan=False) + "\n", encoding="utf-8")
+    return p
+
+
