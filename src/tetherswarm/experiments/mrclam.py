@@ -44,9 +44,6 @@ from tetherswarm.models.sensing import SensingModel
 
 FloatArray = NDArray[np.float64]
 
-#: Candidate factors on the odometry's variances and the readings' sigmas (:func:`calibrate`).
-MOTION_INFLATIONS = (1.0, 3.0, 10.0, 30.0, 100.0)
-READING_INFLATIONS = (1.0, 1.5, 2.0, 3.0)
 #: 95 % quantile of chi-square with 2 degrees of freedom: the position bound's level.
 CHI2_2_95 = 5.991
 
@@ -154,11 +151,17 @@ def fit_odometry_delay(log: MrclamLog, t_cal: float, *, max_delay: float = 0.5) 
 
 
 def calibrate(
-    log: MrclamLog, *, step: float = 0.25, calibration: float = 120.0
+    log: MrclamLog, *, step: float = 0.25, calibration: float = 120.0,
+    motion_inflations: Sequence[float] = (1.0, 3.0, 10.0, 30.0, 100.0),
+    reading_inflations: Sequence[float] = (1.0, 1.5, 2.0, 3.0),
 ) -> tuple[RecordedNoise, dict[str, Any]]:
     """Fit the noise model against ground truth on ``[t_start, t_start + calibration)`` only.
 
-    Returns the model and a report (sample counts, outlier fractions, fitted values).
+    The odometry's lag, its noise rates and turn-rate bias process, the readings' delay,
+    sigmas, range scale and bearing biases are fitted first; then the pair of factors (on the
+    odometry's variances, ``motion_inflations``, and on the readings' sigmas,
+    ``reading_inflations``) under which the causal filter's errors on the slice are most
+    likely. Returns the model and a report (sample counts, outlier fraction, scores).
     """
     t_cal = log.t_start + calibration
     odometry_delay = fit_odometry_delay(log, t_cal)
@@ -211,8 +214,8 @@ def calibrate(
     truth_cal = truth_at(log, ep_cal.t)
     settle = ep_cal.t >= log.t_start + min(20.0, calibration / 4)
     scores = {}
-    for km in MOTION_INFLATIONS:
-        for kr in READING_INFLATIONS:
+    for km in motion_inflations:
+        for kr in reading_inflations:
             est = filter_causal(ep_cal, dataclasses.replace(
                 noise, motion_inflation=km, reading_inflation=kr))
             e = (est.x[settle, :, :2] - truth_cal[settle, :, :2]).reshape(-1, 2)

@@ -1,0 +1,278 @@
+"""MRCLAM folder format: reader, writer, synthetic logs; recorded-data estimators on them.
+
+Everything here runs on synthetic logs with known truth written in the data set's format, so
+that a fresh clone passes without the real data set.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import gzip
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tetherswarm.datasets.mrclam import (
+    MrclamFormatError,
+    SyntheticParams,
+    read_log,
+    synthesize_log,
+    write_log,
+)
+from tetherswarm.estimation.recorded import (
+    NX,
+    RecordedNoise,
+    dead_reckoning,
+    filter_causal,
+    integrate_odometry,
+    make_epochs,
+    measurement_model,
+    predict_motion,
+    relative,
+    smooth,
+    solve_block_tridiagonal,
+)
+from tetherswarm.experiments.mrclam import calibrate, inputs_from_log, score, truth_at
+
+PARAMS = SyntheticParams(duration=150.0)
+
+
+@pytest.fixture(scope="module")
+def synthetic() -> tuple[object, Path]:
+    """A 150 s synthetic run, written to and read back from a temporary folder."""
+    import tempfile
+
+    log = synthesize_log(PARAMS, rng=np.random.default_rng(7))
+    folder = Path(tempfile.mkdtemp(prefix="mrclam-test-")) / "MRCLAM_Synthetic"
+    write_log(log, folder)
+    yield log, folder
+    shutil.rmtree(folder.parent)
+
+
+# --- reader and writer -----------------------------------------------------------------------
+def test_round_trip_keeps_streams_and_drops_misread_barcodes(synthetic) -> None:
+    log, folder = synthetic
+    back = read_log(folder)
+    assert back.barcodes == log.barcodes
+    np.testing.assert_allclose(back.p_GL, log.p_GL, atol=1e-5)
+    for a, b in zip(log.robots, back.robots, strict=True):
+        np.testing.assert_allclose(b.odometry[:, 1:], a.odometry[:, 1:], atol=1e-3)
+        np.testing.assert_allclose(b.groundtruth[:, 1:], a.groundtruth[:, 1:], atol=1e-5)
+        np.testing.assert_allclose(b.odometry[:, 0], a.odometry[:, 0], atol=2e-3)
+        misread = a.measurements[:, 1] < 1
+        assert b.misread == int(misread.sum()) > 0
+        np.testing.assert_array_equal(b.measurements[:, 1], a.measurements[~misread, 1])
+
+
+def test_gzip_folder_reads_the_same(synthetic, tmp_path: Path) -> None:
+    log, folder = synthetic
+    gz = write_log(log, tmp_path / "gz", compress=True)
+    assert not list(gz.glob("*.dat")) and len(list(gz.glob("*.dat.gz"))) == 17
+    a, b = read_log(folder), read_log(gz)
+    for ra, rb in zip(a.robots, b.robots, strict=True):
+        np.testing.assert_array_equal(ra.measurements, rb.measurements)
+        np.testing.assert_array_equal(ra.odometry, rb.odometry)
+
+
+def _copy(folder: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / "run"
+    shutil.copytree(folder, dst)
+    return dst
+
+
+def test_missing_file_is_named(synthetic, tmp_path: Path) -> None:
+    dst = _copy(synthetic[1], tmp_path)
+    (dst / "Robot3_Measurement.dat").unlink()
+    with pytest.raises(MrclamFormatError, match=r"missing Robot3_Measurement\.dat"):
+        read_log(dst)
+
+
+def test_malformed_line_is_named_by_file_and_line(synthetic, tmp_path: Path) -> None:
+    dst = _copy(synthetic[1], tmp_path)
+    p = dst / "Robot2_Odometry.dat"
+    lines = p.read_text().splitlines(keepends=True)
+    lines[9] = "1000000001.000 \t 0.1\n"  # line 10: two columns
+    p.write_text("".join(lines))
+    with pytest.raises(MrclamFormatError, match=r"Robot2_Odometry\.dat, line 10: expected 3"):
+        read_log(dst)
+
+
+def test_text_in_a_number_and_times_going_back_are_named(synthetic, tmp_path: Path) -> None:
+    dst = _copy(synthetic[1], tmp_path)
+    p = dst / "Robot1_Groundtruth.dat"
+    lines = p.read_text().splitlines(keepends=True)
+    saved = lines[20]
+    parts = lines[20].split()
+    lines[20] = " \t ".join([parts[0], parts[1] + "x", *parts[2:]]) + "\n"
+    p.write_text("".join(lines))
+    with pytest.raises(MrclamFormatError, match=r"Robot1_Groundtruth\.dat, line 21: not a num"):
+        read_log(dst)
+    lines[20] = saved
+    lines[30], lines[31] = lines[31], lines[30]
+    p.write_text("".join(lines))
+    with pytest.raises(MrclamFormatError, match=r"Robot1_Groundtruth\.dat, line 32: time"):
+        read_log(dst)
+
+
+def test_truncated_gzip_file_is_named(synthetic, tmp_path: Path) -> None:
+    dst = _copy(synthetic[1], tmp_path)
+    data = gzip.compress((dst / "Barcodes.dat").read_bytes())
+    (dst / "Barcodes.dat").unlink()
+    (dst / "Barcodes.dat.gz").write_bytes(data[: len(data) // 2])
+    with pytest.raises(MrclamFormatError, match=r"Barcodes\.dat\.gz: cannot be read"):
+        read_log(dst)
+
+
+# --- odometry and factors --------------------------------------------------------------------
+def test_integration_is_exact_on_an_arc_and_composes() -> None:
+    v, w = 80.0, 0.3
+    t = np.linspace(0.0, 10.0, 671)
+    odo = np.column_stack([t, np.full_like(t, v), np.full_like(t, w)])
+    tq = np.array([0.0, 2.5, 7.3, 10.0])  # between records too
+    X, s, rho = integrate_odometry(odo, tq)
+    radius = v / w
+    expect = np.column_stack([radius * np.sin(w * tq), radius * (1 - np.cos(w * tq)), w * tq])
+    np.testing.assert_allclose(X, expect, atol=1e-9)
+    np.testing.assert_allclose(s, v * tq)
+    np.testing.assert_allclose(rho, w * tq)
+    # The relative pose between two instants does not depend on where integration started.
+    late = odo[300:]
+    Xa, _, _ = integrate_odometry(odo, np.array([t[300], 7.3]))
+    X2, _, _ = integrate_odometry(late, np.array([7.3]))
+    np.testing.assert_allclose(relative(Xa[0], Xa[1]), X2[0], atol=1e-9)
+
+
+def test_jacobians_match_finite_differences(synthetic) -> None:
+    log, _ = synthetic
+    ep = make_epochs(inputs_from_log(log))
+    noise = RecordedNoise(range_sigma_slope=0.0, robot_range_sigma_slope=0.0, range_scale=0.01,
+                          bearing_bias=(0.01, 0.0, -0.02, 0.0, 0.0))
+    rng = np.random.default_rng(3)
+    x = np.zeros((ep.n_epochs, 5, NX))
+    x[..., :3] = dead_reckoning(ep)
+    x[..., 3] = rng.normal(0.0, 0.02, x.shape[:2])
+    rows = np.concatenate([np.flatnonzero(ep.subject_robot >= 0)[:10],
+                           np.flatnonzero(ep.subject_robot < 0)[:10]])
+    eps = 1e-6
+    for row in rows:
+        sel = np.array([row])
+        r, Jo, Js, _ = measurement_model(ep, x, noise, sel)
+        for who, J in ((ep.observer[row], Jo), (ep.subject_robot[row], Js)):
+            if who < 0:
+                assert not J.any()
+                continue
+            for a in range(NX):
+                xp = x.copy()
+                xp[ep.k[row], who, a] += eps
+                rp, _, _, _ = measurement_model(ep, xp, noise, sel)
+                np.testing.assert_allclose(-(rp - r) / eps, J[:, :, a], atol=1e-5, rtol=1e-4)
+    xk = x[:-1]
+    dts = np.diff(ep.t)[:, None]
+    xn, F = predict_motion(xk, ep.delta, dts, 0.99)
+    for a in range(NX):
+        xp = xk.copy()
+        xp[..., a] += eps
+        xn2, _ = predict_motion(xp, ep.delta, dts, 0.99)
+        np.testing.assert_allclose((xn2 - xn) / eps, F[..., :, a], atol=1e-4)
+
+
+def test_block_tridiagonal_solver_equals_dense_inverse() -> None:
+    rng = np.random.default_rng(0)
+    N, n = 6, 3
+    J = rng.normal(size=(3 * N * n, N * n))
+    # Keep only the block band: a block-tridiagonal SPD matrix.
+    H = J.T @ J
+    for a in range(N):
+        for b in range(N):
+            if abs(a - b) > 1:
+                H[a * n:(a + 1) * n, b * n:(b + 1) * n] = 0.0
+    H += N * n * np.eye(N * n)
+    D = np.stack([H[k * n:(k + 1) * n, k * n:(k + 1) * n] for k in range(N)])
+    B = np.stack([H[k * n:(k + 1) * n, (k + 1) * n:(k + 2) * n] for k in range(N - 1)])
+    g = rng.normal(size=(N, n))
+    d, S = solve_block_tridiagonal(D, B, g, marginals=True)
+    Hi = np.linalg.inv(H)
+    np.testing.assert_allclose(d.ravel(), Hi @ g.ravel(), atol=1e-12)
+    for k in range(N):
+        np.testing.assert_allclose(S[k], Hi[k * n:(k + 1) * n, k * n:(k + 1) * n], atol=1e-12)
+
+
+# --- estimators on a synthetic log with known truth ------------------------------------------
+@pytest.fixture(scope="module")
+def estimated(synthetic):
+    log, folder = synthetic
+    log = read_log(folder)
+    noise, report = calibrate(log, calibration=60.0, motion_inflations=(1.0, 3.0),
+                              reading_inflations=(1.0, 1.5))
+    inputs = inputs_from_log(log, reading_delay=noise.reading_delay,
+                             odometry_delay=noise.odometry_delay)
+    ep = make_epochs(inputs)
+    causal = filter_causal(ep, noise)
+    smoothed = smooth(ep, noise, causal.x)
+    return log, noise, report, ep, causal, smoothed
+
+
+def test_calibration_recovers_the_synthetic_sensor(estimated) -> None:
+    _, noise, report, _, _, _ = estimated
+    # Bearing biases per robot within 3 mrad of the truth (a few hundred readings each).
+    np.testing.assert_allclose(noise.bearing_bias, PARAMS.bearing_bias, atol=3e-3)
+    assert noise.bearing_sigma == pytest.approx(PARAMS.bearing_sigma, rel=0.2)
+    assert noise.range_sigma_slope == pytest.approx(PARAMS.range_sigma_slope, rel=0.3)
+    assert abs(noise.odometry_delay) <= 0.02 and abs(noise.reading_delay) <= 0.02
+    # Uniform-range outliers and misread subjects: a few percent flagged, not a quarter.
+    assert 0.005 <= report["reading_outlier_fraction"] <= 0.1
+
+
+def test_smoother_beats_filter_beats_dead_reckoning_with_honest_bounds(estimated) -> None:
+    log, _, _, ep, causal, smoothed = estimated
+    truth = truth_at(log, ep.t)
+    t_eval = log.t_start + 60.0
+    dr = score(ep.t, truth, dead_reckoning(ep), None, t_eval)
+    c = score(ep.t, truth, causal.x, causal.P, t_eval)
+    s = score(ep.t, truth, smoothed.x, smoothed.P, t_eval)
+    for a, b, z in zip(dr, c, s, strict=True):
+        assert max(z["rmse_position_mm"], b["rmse_position_mm"]) < 0.2 * a["rmse_position_mm"]
+        # No robot's bound is grossly overconfident (an uncalibrated filter covers ~20 %) ...
+        assert b["coverage95"] >= 0.6 and z["coverage95"] >= 0.6
+    def team(rows, key):
+        return np.mean([r[key] for r in rows])
+
+    assert team(s, "rmse_position_mm") <= team(c, "rmse_position_mm")
+    # ... and over the team the 95 % bound holds the truth about 95 % of the time.
+    for rows in (c, s):
+        assert 0.85 <= np.mean([r["coverage95"] for r in rows]) <= 1.0
+    # Rejected readings are about the synthetic outlier and misread rate, not many more.
+    assert 0.005 < np.mean(smoothed.weights < 0.5) < 0.08
+
+
+def test_estimators_never_read_the_ground_truth(estimated) -> None:
+    """Scrambling the ground truth after the start changes nothing the estimators return."""
+    log, noise, _, _, causal, _ = estimated
+    rng = np.random.default_rng(1)
+    robots = []
+    for r in log.robots:
+        g = r.groundtruth.copy()
+        late = g[:, 0] > log.t_start + 1.0
+        g[late, 1:] += rng.normal(0.0, 500.0, (late.sum(), 3))
+        robots.append(dataclasses.replace(r, groundtruth=g))
+    scrambled = dataclasses.replace(log, robots=tuple(robots))
+    ep2 = make_epochs(inputs_from_log(scrambled, reading_delay=noise.reading_delay,
+                                      odometry_delay=noise.odometry_delay))
+    again = filter_causal(ep2, noise)
+    np.testing.assert_array_equal(again.x, causal.x)
+    np.testing.assert_array_equal(again.P, causal.P)
+
+
+def test_one_landmark_inputs_keep_only_that_landmark_and_the_robots(estimated) -> None:
+    log, _, _, _, _, _ = estimated
+    inputs = inputs_from_log(log, landmarks=[9])
+    assert inputs.landmark_ids.tolist() == [9]
+    for m in inputs.measurements:
+        subj = m[:, 1]
+        assert set(np.unique(subj[subj > 5]).tolist()) <= {9.0}
+        assert (subj <= 5).any()
+    ep = make_epochs(inputs)
+    assert set(ep.subject[ep.landmark >= 0].tolist()) == {9}
+    np.testing.assert_array_equal(ep.p_GL, log.p_GL[log.landmark_ids == 9])
