@@ -34,7 +34,13 @@ from tetherswarm.estimation.recorded import (
     smooth,
     solve_block_tridiagonal,
 )
-from tetherswarm.experiments.mrclam import calibrate, inputs_from_log, score, truth_at
+from tetherswarm.experiments.mrclam import (
+    calibrate,
+    for_smoother,
+    inputs_from_log,
+    score,
+    truth_at,
+)
 
 PARAMS = SyntheticParams(duration=150.0)
 
@@ -153,6 +159,7 @@ def test_jacobians_match_finite_differences(synthetic) -> None:
     x = np.zeros((ep.n_epochs, 5, NX))
     x[..., :3] = dead_reckoning(ep)
     x[..., 3] = rng.normal(0.0, 0.02, x.shape[:2])
+    x[..., 4] = rng.normal(0.0, 0.05, x.shape[:2])
     rows = np.concatenate([np.flatnonzero(ep.subject_robot >= 0)[:10],
                            np.flatnonzero(ep.subject_robot < 0)[:10]])
     eps = 1e-6
@@ -170,11 +177,12 @@ def test_jacobians_match_finite_differences(synthetic) -> None:
                 np.testing.assert_allclose(-(rp - r) / eps, J[:, :, a], atol=1e-5, rtol=1e-4)
     xk = x[:-1]
     dts = np.diff(ep.t)[:, None]
-    xn, F = predict_motion(xk, ep.delta, dts, 0.99)
+    phi = np.array([0.99, 0.98])
+    xn, F = predict_motion(xk, ep.delta, dts, phi)
     for a in range(NX):
         xp = xk.copy()
         xp[..., a] += eps
-        xn2, _ = predict_motion(xp, ep.delta, dts, 0.99)
+        xn2, _ = predict_motion(xp, ep.delta, dts, phi)
         np.testing.assert_allclose((xn2 - xn) / eps, F[..., :, a], atol=1e-4)
 
 
@@ -210,7 +218,7 @@ def estimated(synthetic):
                              odometry_delay=noise.odometry_delay)
     ep = make_epochs(inputs)
     causal = filter_causal(ep, noise)
-    smoothed = smooth(ep, noise, causal.x)
+    smoothed = smooth(ep, for_smoother(noise), causal.x)
     return log, noise, report, ep, causal, smoothed
 
 

@@ -77,7 +77,7 @@ def experiment(
         str,
         typer.Argument(
             help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, calibrate, "
-            "or a study another module registered."
+            "mrclam (--data DIR), or a study another module registered."
         ),
     ],
     runs: Annotated[int | None, typer.Option(help="Trials (default: the paper's).")] = None,
@@ -115,6 +115,10 @@ def experiment(
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Folder of a recorded run (mrclam: one MRCLAM data set run)."),
+    ] = None,
 ) -> None:
     """Run or resume a study; print its table, write OUT/summary.json and OUT/NAME.png."""
     from tetherswarm.experiments.monte_carlo import (
@@ -135,6 +139,13 @@ def experiment(
         overrides=tuple(overrides or ()),
     )
     out_dir = Path("results") / name if out is None else out
+    if name == "mrclam":
+        from tetherswarm.experiments.mrclam import run_command
+
+        run_command(data, out_dir, plot=plot)
+        return
+    if data is not None:
+        raise fail(f"--data: only the mrclam experiment reads a data folder, not {name!r}")
     if name == "calibrate":
         from tetherswarm.experiments.calibration import run_calibration
 

@@ -38,8 +38,8 @@ from tetherswarm.geometry.se2 import wrap_angle
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-#: State per robot: x [mm], y [mm], theta [rad], turn-rate bias [rad/s].
-NX = 4
+#: State per robot: x [mm], y [mm], theta [rad], turn-rate bias [rad/s], speed-scale error.
+NX = 5
 #: Squared normalised innovation beyond which a reading's weight falls off (chi2_2 99.9 %).
 GATE = 13.8
 
@@ -63,6 +63,9 @@ class RecordedNoise:
         Stationary standard deviation of the turn-rate bias [rad/s].
     bias_tau : float
         Its correlation time [s].
+    speed_sigma, speed_tau : float
+        The same for the relative error of the odometry's speed (the robot drives
+        ``(1 + s)`` times the logged distance; ``s`` is a state, first-order Gauss-Markov).
     range_sigma0, range_sigma_slope : float
         Range sigma ``range_sigma0 + range_sigma_slope * range`` [mm] of landmark readings.
     robot_range_sigma0, robot_range_sigma_slope : float
@@ -88,6 +91,9 @@ class RecordedNoise:
         Factor on every reading's standard deviation: reading errors are correlated in time
         (the same subject seen from nearly the same place), which independent factors do
         not capture; fitted so that the filter's error is consistent on the calibration slice.
+    smoother_reading_inflation : float
+        ``reading_inflation`` fitted for the smoother (the caller passes it to
+        :func:`smooth` as ``reading_inflation``; it is only recorded here).
     motion_inflation : float
         Factor on every odometry variance: odometry errors are correlated over tens of
         seconds, which a fit of per-epoch increments underestimates; fitted with
@@ -107,6 +113,8 @@ class RecordedNoise:
     theta_turn: float = 1e-3
     bias_sigma: float = 0.03
     bias_tau: float = 20.0
+    speed_sigma: float = 0.02
+    speed_tau: float = 20.0
     range_sigma0: float = 30.0
     range_sigma_slope: float = 0.03
     range_scale: float = 0.0
@@ -124,6 +132,7 @@ class RecordedNoise:
     odometry_delay: float = 0.0
     reading_inflation: float = 1.0
     motion_inflation: float = 1.0
+    smoother_reading_inflation: float = 1.0
     prior_sigma_position: float = 10.0
     prior_sigma_heading: float = 0.01
 
@@ -395,26 +404,37 @@ def motion_variances(ep: Epochs, noise: RecordedNoise) -> FloatArray:
 
 
 def bias_ar(noise: RecordedNoise, dt: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """AR(1) coefficient and driving variance of the turn-rate bias over ``dt`` [s]."""
-    phi = np.exp(-np.asarray(dt) / noise.bias_tau)
-    return phi, noise.bias_sigma**2 * (1.0 - phi**2)
+    """AR(1) coefficients and driving variances over ``dt`` [s]: ``(..., 2)`` arrays.
+
+    Column 0: the turn-rate bias; column 1: the speed-scale error.
+    """
+    dt = np.asarray(dt, dtype=float)[..., None]
+    tau = np.array([noise.bias_tau, noise.speed_tau])
+    sig = np.array([noise.bias_sigma, noise.speed_sigma])
+    phi = np.exp(-dt / tau)
+    return phi, sig**2 * (1.0 - phi**2)
 
 
 def predict_motion(
-    x: FloatArray, delta: FloatArray, dt: FloatArray | float, phi: FloatArray | float
+    x: FloatArray, delta: FloatArray, dt: FloatArray | float, phi: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """Propagate states ``x`` (..., 4) by odometry ``delta`` (..., 3); return x' and dx'/dx.
+    """Propagate states ``x`` (..., 5) by odometry ``delta`` (..., 3); return x' and dx'/dx.
 
-    The bias ``b`` adds ``b dt`` to the heading increment and turns the displacement by
-    ``b dt / 2`` (first order in ``b dt``).
+    The turn-rate bias ``b`` adds ``b dt`` to the heading increment and turns the
+    displacement by ``b dt / 2`` (first order in ``b dt``); the speed-scale error ``s``
+    stretches the displacement by ``1 + s``. ``phi`` (..., 2) are the AR(1) coefficients of
+    ``b`` and ``s`` (:func:`bias_ar`).
     """
     dt = np.asarray(dt, dtype=float)
+    phi = np.asarray(phi, dtype=float)
     psi = x[..., 2] + x[..., 3] * dt / 2.0
     c, s = np.cos(psi), np.sin(psi)
-    gx = c * delta[..., 0] - s * delta[..., 1]
-    gy = s * delta[..., 0] + c * delta[..., 1]
+    gx0 = c * delta[..., 0] - s * delta[..., 1]
+    gy0 = s * delta[..., 0] + c * delta[..., 1]
+    k = 1.0 + x[..., 4]
+    gx, gy = k * gx0, k * gy0
     xn = np.stack([x[..., 0] + gx, x[..., 1] + gy, x[..., 2] + delta[..., 2] + x[..., 3] * dt,
-                   phi * x[..., 3]], axis=-1)
+                   phi[..., 0] * x[..., 3], phi[..., 1] * x[..., 4]], axis=-1)
     F = np.zeros((*x.shape[:-1], NX, NX))
     F[..., 0, 0] = F[..., 1, 1] = F[..., 2, 2] = 1.0
     F[..., 0, 2] = -gy
@@ -422,35 +442,44 @@ def predict_motion(
     F[..., 0, 3] = -gy * dt / 2.0
     F[..., 1, 3] = gx * dt / 2.0
     F[..., 2, 3] = dt
-    F[..., 3, 3] = phi
+    F[..., 3, 3] = phi[..., 0]
+    F[..., 0, 4] = gx0
+    F[..., 1, 4] = gy0
+    F[..., 4, 4] = phi[..., 1]
     return xn, F
 
 
 def measurement_model(
     ep: Epochs, x: FloatArray, noise: RecordedNoise, rows: IntArray | slice | None = None
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-    """Residuals and Jacobians of readings ``rows`` at the states ``x`` (N, R, 4).
+    """Residuals and Jacobians of readings ``rows`` at the states ``x`` (N, R, 5).
 
     Returns
     -------
     r : (m, 2) ndarray
         Whitened residuals (range, bearing).
-    J_obs, J_subj : (m, 2, 4) ndarray
+    J_obs, J_subj : (m, 2, 5) ndarray
         Whitened Jacobians with respect to the observer's and the observed robot's state at
         the reading's epoch (``J_subj`` is zero for landmarks).
     sig : (m, 2) ndarray
         The readings' standard deviations.
     """
     sel = slice(None) if rows is None else rows
-    k, i, j, lm = ep.k[sel], ep.observer[sel], ep.subject_robot[sel], ep.landmark[sel]
+    k, i, j = ep.k[sel], ep.observer[sel], ep.subject_robot[sel]
+    return _reading_terms(ep, sel, x[k, i], x[k, np.where(j >= 0, j, 0)], noise)
+
+
+def _reading_terms(
+    ep: Epochs, sel: IntArray | slice, xo: FloatArray, xs: FloatArray, noise: RecordedNoise
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`measurement_model` given the observer's and observed robot's states per reading."""
+    i, j, lm = ep.observer[sel], ep.subject_robot[sel], ep.landmark[sel]
     z, tau, do, ds = ep.z[sel], ep.tau[sel], ep.d_obs[sel], ep.d_subj[sel]
-    xo = x[k, i]
     co, so = np.cos(xo[:, 2]), np.sin(xo[:, 2])
     ro = np.stack([co * do[:, 0] - so * do[:, 1], so * do[:, 0] + co * do[:, 1]], -1)
     p_o = xo[:, :2] + ro
     th_o = xo[:, 2] + do[:, 2] + xo[:, 3] * tau
     robot = j >= 0
-    xs = x[k, np.where(robot, j, 0)]
     cs, ss = np.cos(xs[:, 2]), np.sin(xs[:, 2])
     rs = np.stack([cs * ds[:, 0] - ss * ds[:, 1], ss * ds[:, 0] + cs * ds[:, 1]], -1)
     p_s = np.where(robot[:, None], xs[:, :2] + rs, ep.p_GL[np.where(robot, 0, lm)])
@@ -506,9 +535,9 @@ class RecordedEstimate:
 
     Parameters
     ----------
-    x : (N, R, 4) ndarray
-        x [mm], y [mm], theta [rad], turn-rate bias [rad/s].
-    P : (N, R, 4, 4) ndarray
+    x : (N, R, 5) ndarray
+        x [mm], y [mm], theta [rad], turn-rate bias [rad/s], speed-scale error.
+    P : (N, R, 5, 5) ndarray
         Marginal covariance of each robot's state.
     weights : (m,) ndarray
         Final weight of each reading (0: rejected as an outlier).
@@ -524,17 +553,17 @@ def _prior(ep: Epochs, noise: RecordedNoise) -> tuple[FloatArray, FloatArray]:
     x0 = np.zeros((R, NX))
     x0[:, :3] = ep.X_GR0
     p0 = np.array([noise.prior_sigma_position**2, noise.prior_sigma_position**2,
-                   noise.prior_sigma_heading**2, noise.bias_sigma**2])
+                   noise.prior_sigma_heading**2, noise.bias_sigma**2, noise.speed_sigma**2])
     return x0, np.tile(p0, (R, 1))
 
 
 def filter_causal(ep: Epochs, noise: RecordedNoise, *, iterations: int = 2) -> RecordedEstimate:
     """Joint (iterated) extended Kalman filter over all robots; each epoch from the past only.
 
-    The state stacks every robot's (x, y, theta, bias), so robot-robot readings keep the
-    correlations they create. At each epoch the readings are applied together, relinearised
-    ``iterations`` times; a reading's weight follows its normalised innovation against the
-    predicted covariance (:func:`robust_weight`).
+    The state stacks every robot's (x, y, theta, turn-rate bias, speed error), so robot-robot
+    readings keep the correlations they create. At each epoch the readings are applied
+    together, relinearised ``iterations`` times; a reading's weight follows its normalised
+    innovation against the predicted covariance (:func:`robust_weight`).
     """
     N, R = ep.n_epochs, ep.n_robots
     n = R * NX
@@ -561,7 +590,8 @@ def filter_causal(ep: Epochs, noise: RecordedNoise, *, iterations: int = 2) -> R
             Q[:, 1, 1] = s * s * vx + c * c * vy
             Q[:, 0, 1] = Q[:, 1, 0] = c * s * (vx - vy)
             Q[:, 2, 2] = vt
-            Q[:, 3, 3] = qb[k - 1]
+            Q[:, 3, 3] = qb[k - 1, 0]
+            Q[:, 4, 4] = qb[k - 1, 1]
             Fb = np.zeros((n, n))
             Qb = np.zeros((n, n))
             for i in range(R):
@@ -576,27 +606,26 @@ def filter_causal(ep: Epochs, noise: RecordedNoise, *, iterations: int = 2) -> R
             xprior = x.copy()
             Pprior = P
             w = np.ones(b - a)
+            m = b - a
+            ii = ep.observer[rows]
+            jj = ep.subject_robot[rows]
+            robot = jj >= 0
+            qs = np.arange(m)
             for it in range(iterations):
-                xfull = np.zeros((N, R, NX))
-                xfull[k] = x_lin.reshape(R, NX)
-                res, Jo, Js, _ = measurement_model(ep, xfull, noise, rows)
-                m = b - a
-                H = np.zeros((2 * m, n))
-                ii = ep.observer[rows]
-                jj = ep.subject_robot[rows]
-                for q in range(m):
-                    H[2 * q:2 * q + 2, idx[ii[q]]] = Jo[q]
-                    if jj[q] >= 0:
-                        H[2 * q:2 * q + 2, idx[jj[q]]] = Js[q]
+                xe = x_lin.reshape(R, NX)
+                res, Jo, Js, _ = _reading_terms(ep, rows, xe[ii], xe[np.where(robot, jj, 0)],
+                                                noise)
+                H4 = np.zeros((m, 2, R, NX))
+                H4[qs, :, ii, :] = Jo
+                H4[qs[robot], :, jj[robot], :] = Js[robot]
+                H = H4.reshape(2 * m, n)
                 # Innovation of the linearisation at x_lin, referred to the prior (IEKF).
                 nu = res.reshape(-1) - H @ (xprior - x_lin)
                 if it == 0:
-                    S_full = H @ Pprior @ H.T
-                    d2 = np.empty(m)
-                    for q in range(m):
-                        Sq = S_full[2 * q:2 * q + 2, 2 * q:2 * q + 2] + np.eye(2)
-                        e = nu[2 * q:2 * q + 2]
-                        d2[q] = e @ np.linalg.solve(Sq, e)
+                    S4 = (H @ Pprior @ H.T).reshape(m, 2, m, 2)
+                    Sq = S4[qs, :, qs, :] + np.eye(2)
+                    e2 = nu.reshape(m, 2)
+                    d2 = np.einsum("ma,ma->m", e2, np.linalg.solve(Sq, e2[..., None])[..., 0])
                     w = robust_weight(d2)
                 keep = w > 1e-3
                 sw = np.repeat(np.sqrt(np.where(keep, w, 1.0)), 2)
@@ -646,7 +675,7 @@ def _normal_equations(
     phi, qb = bias_ar(noise, dts)
     var = motion_variances(ep, noise)
     xk = x[:-1]
-    xn, F = predict_motion(xk, ep.delta, dts[:, None], phi[:, None])
+    xn, F = predict_motion(xk, ep.delta, dts[:, None], phi[:, None, :])
     e = x[1:] - xn
     e[..., 2] = wrap_angle(e[..., 2])
     psi = xk[..., 2] + xk[..., 3] * dts[:, None] / 2.0
@@ -657,8 +686,8 @@ def _normal_equations(
     Rt[..., 0, 1] = s
     Rt[..., 1, 0] = -s
     Rt[..., 1, 1] = c
-    Rt[..., 2, 2] = Rt[..., 3, 3] = 1.0
-    sd = np.sqrt(np.concatenate([var, np.broadcast_to(qb[:, None, None], (N - 1, R, 1))], -1))
+    Rt[..., 2, 2] = Rt[..., 3, 3] = Rt[..., 4, 4] = 1.0
+    sd = np.sqrt(np.concatenate([var, np.broadcast_to(qb[:, None, :], (N - 1, R, 2))], -1))
     rw = np.einsum("krab,krb->kra", Rt, e) / sd
     # d r / d x_{k+1} = Rt / sd ; d r / d x_k = -Rt F / sd (the rotation's own derivative
     # multiplies a residual that is ~0 at the optimum; Gauss-Newton drops it).
@@ -746,7 +775,7 @@ def smooth(
 ) -> RecordedEstimate:
     """Solve the whole log as one sparse MAP problem (robust Gauss-Newton/Levenberg-Marquardt).
 
-    ``init`` (N, R, 4) is the starting point (e.g. :func:`filter_causal`'s estimate). Reading
+    ``init`` (N, R, 5) is the starting point (e.g. :func:`filter_causal`'s estimate). Reading
     weights are re-evaluated from the whitened residuals at every iteration
     (:func:`robust_weight`); the covariances are the inverse of the final weighted
     information matrix.

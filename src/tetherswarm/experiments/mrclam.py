@@ -94,26 +94,63 @@ def inputs_from_log(
 
 
 # --- calibration ------------------------------------------------------------------------------
-def _bias_nll(params: FloatArray, series: list[tuple[FloatArray, FloatArray]], h: float) -> float:
-    """Negative log-likelihood of heading errors under bias AR(1) + white noise (a 1-D KF)."""
-    sb, tau, qt, qr = np.exp(params)
-    phi = np.exp(-h / tau)
-    qb = sb**2 * (1.0 - phi**2)
+def _windows(
+    gt: FloatArray, dr: FloatArray, dist: FloatArray, turn: FloatArray, lengths: Sequence[int],
+    h: float,
+) -> list[tuple[FloatArray, FloatArray, FloatArray, float, float]]:
+    """Odometry's errors over non-overlapping windows of each length (in epochs).
+
+    Returns per length: errors ``(w, 3)`` (along-track, lateral in the truth's frame at the
+    window's start, heading), distances and rotations ``(w,)``, the window's duration [s] and
+    its length (the weight of its likelihood).
+    """
+    out = []
+    cd = np.concatenate([np.zeros((1, dist.shape[1])), np.cumsum(dist, 0)])
+    ct = np.concatenate([np.zeros((1, turn.shape[1])), np.cumsum(turn, 0)])
+    for L in lengths:
+        idx = np.arange(0, gt.shape[0] - L, L)
+        if not len(idx):
+            continue
+        e = relative(gt[idx], gt[idx + L]) - relative(dr[idx], dr[idx + L])
+        e[..., 2] = wrap_angle(e[..., 2])
+        out.append((e.reshape(-1, 3), (cd[idx + L] - cd[idx]).ravel(),
+                    (ct[idx + L] - ct[idx]).ravel(), L * h, float(L)))
+    return out
+
+
+def _ou_growth(W: float, tau: float) -> float:
+    """``g`` with ``Var(integral of an OU process over W) = sigma^2 W^2 g``: 1 for W << tau."""
+    u = W / tau
+    return float(2.0 * (u - 1.0 + np.exp(-u)) / u**2) if u > 1e-6 else 1.0
+
+
+def _bounded(p: FloatArray, calibration: float) -> tuple[float, float, float, float]:
+    """Map unconstrained parameters to (sigma <= 1, 1 s <= tau <= 10 calibration, q1, q2)."""
+    sig = float(1.0 / (1.0 + np.exp(-p[0])))
+    tau = float(1.0 + (10.0 * calibration - 1.0) / (1.0 + np.exp(-p[1])))
+    return sig, tau, float(np.exp(p[2])), float(np.exp(p[3]))
+
+
+def _window_nll(p: FloatArray, windows: list[Any], column: int, calibration: float) -> float:
+    """Gaussian NLL of windowed odometry errors: white rates plus an integrated OU error.
+
+    Heading (``column`` 2): ``q1 W + q2 rho + sigma^2 W^2 g(W / tau)`` (turn-rate bias);
+    along-track (``column`` 0): ``q1 W + q2 s + sigma^2 s^2 g(W / tau)`` (speed-scale error).
+    Windows of several lengths are scored together, each weighted by its length so that
+    every scale counts the same data: the short ones pin the white part, the long ones the
+    correlated one.
+    """
+    sig, tau, q1, q2 = _bounded(p, calibration)
     nll = 0.0
-    for y, rho in series:
-        b, P = 0.0, sb**2
-        rv = qt * h + qr * rho
-        for k in range(len(y)):
-            if np.isfinite(y[k]):
-                S = h * h * P + rv[k]
-                nu = y[k] - h * b
-                K = P * h / S
-                b += K * nu
-                P = (1.0 - K * h) * P
-                nll += 0.5 * (np.log(S) + nu * nu / S)
-            b = phi * b
-            P = phi * phi * P + qb
-    return float(nll)
+    for e, s, rho, W, weight in windows:
+        y = e[:, column]
+        if column == 2:
+            v = q1 * W + q2 * rho + sig**2 * W**2 * _ou_growth(W, tau)
+        else:
+            v = q1 * W + q2 * s + sig**2 * s**2 * _ou_growth(W, tau)
+        ok = np.isfinite(y)
+        nll += weight * 0.5 * float(np.sum(np.log(v[ok]) + y[ok] ** 2 / v[ok]))
+    return nll
 
 
 def _gauss_nll(params: FloatArray, e: FloatArray, h: FloatArray, s: FloatArray) -> float:
@@ -177,31 +214,39 @@ def calibrate(
     e = d_gt - delta
     e[..., 2] = wrap_angle(e[..., 2])
     dist, turn = ep.dist[: kc - 1], ep.turn[: kc - 1]
-    R = ep.n_robots
-    # Heading: turn-rate bias (AR(1)) plus white noise per time and per radian turned, by
-    # maximum likelihood; a Vicon glitch (beyond 8 robust sigma) is a missing sample.
-    eth = e[..., 2].copy()
-    eth[np.abs(eth) > 8.0 * _robust_sigma(eth.ravel()) + 1e-6] = np.nan
-    series = [(eth[:, i], turn[:, i]) for i in range(R)]
-    x0 = np.log([0.02, 20.0, 1e-5, 1e-4])
-    fit = minimize(_bias_nll, x0, args=(series, h), method="Nelder-Mead",
-                   options=dict(maxiter=600, xatol=1e-3, fatol=1e-3))
-    sb, tau, qt, qr = np.exp(fit.x)
-    tau = float(min(tau, 10.0 * calibration))  # beyond the slice it is not identifiable
-    # Translation: variance per second and per mm, along-track and lateral.
-    hh = np.broadcast_to(np.diff(ep.t[:kc])[:, None], dist.shape).ravel()
-    trans = []
-    for c in (0, 1):
-        ec = e[..., c].ravel()
-        ok = np.abs(ec) <= 8.0 * _robust_sigma(ec) + 1e-6
-        f = minimize(_gauss_nll, np.log([1.0, 0.1]), args=(ec[ok], hh[ok], dist.ravel()[ok]),
-                     method="Nelder-Mead", options=dict(maxiter=400))
-        trans.append(np.exp(f.x))
+    # Heading (turn-rate bias) and along-track (speed-scale error): white rates plus a
+    # first-order Gauss-Markov error, by maximum likelihood on windows of 0.25-16 s (see
+    # _window_nll); lateral: white rates on single epochs (its growth over longer windows
+    # comes from the heading, which the filter propagates). A Vicon glitch (beyond 8 robust
+    # sigma on one epoch) makes that epoch's windows missing.
+    dr = dead_reckoning(ep)[:kc]
+    bad = np.zeros(e.shape[:2], bool)
+    for c in range(3):
+        bad |= np.abs(e[..., c]) > 8.0 * _robust_sigma(e[..., c].ravel()) + 1e-6
+    gt_m = gt.copy()
+    gt_m[1:][bad] = np.nan
+    lengths = [L for L in (1, 4, 16, 64) if L * h <= calibration / 4]
+    windows = _windows(gt_m, dr, dist, turn, lengths, h)
+    fits = {}
+    for column, q0 in ((2, (1e-4, 1e-3)), (0, (1.0, 0.5))):
+        p0 = np.array([-3.0, -3.0, np.log(q0[0]), np.log(q0[1])])
+        f = minimize(_window_nll, p0, args=(windows, column, calibration), method="Nelder-Mead",
+                     options={"maxiter": 3000, "xatol": 1e-4, "fatol": 1e-4})
+        fits[column] = (_bounded(f.x, calibration), bool(f.success))
+    (sb, tau, qt, qr), heading_ok = fits[2]
+    (ss, tau_s, xt, xd), along_ok = fits[0]
+    one = next(w for w in windows if w[4] == 1.0)
+    ey = one[0][:, 1]
+    ok = np.isfinite(ey)
+    f = minimize(_gauss_nll, np.log([1.0, 0.1]),
+                 args=(ey[ok], np.full(ok.sum(), one[3]), one[1][ok]),
+                 method="Nelder-Mead", options={"maxiter": 400})
+    yt, yd = np.exp(f.x)
     readings = _calibrate_readings(log, t_cal)
     noise = RecordedNoise(
-        x_time=float(trans[0][0]), x_dist=float(trans[0][1]),
-        y_time=float(trans[1][0]), y_dist=float(trans[1][1]),
-        theta_time=float(qt), theta_turn=float(qr), bias_sigma=float(sb), bias_tau=tau,
+        x_time=xt, x_dist=xd, y_time=float(yt), y_dist=float(yd),
+        theta_time=qt, theta_turn=qr, bias_sigma=sb, bias_tau=tau,
+        speed_sigma=ss, speed_tau=tau_s,
         odometry_delay=odometry_delay, **readings.pop("fields"),
     )
     # Consistency: the factors on the odometry's variances and the readings' sigmas under
@@ -225,12 +270,26 @@ def calibrate(
                                 float(np.mean(nees)))
     km, kr = min(scores, key=lambda q: scores[q][0])
     noise = dataclasses.replace(noise, motion_inflation=float(km), reading_inflation=float(kr))
+    # The smoother uses every reading twice as hard (past and future): the same score, on
+    # its own errors over the slice, picks its factor on the readings' sigmas.
+    causal_cal = filter_causal(ep_cal, noise)
+    smoother_scores = {}
+    for kr in sorted({*reading_inflations, 2.0 * max(reading_inflations)}):
+        est = smooth(ep_cal, dataclasses.replace(noise, reading_inflation=kr), causal_cal.x)
+        e = (est.x[settle, :, :2] - truth_cal[settle, :, :2]).reshape(-1, 2)
+        P = est.P[settle, :, :2, :2].reshape(-1, 2, 2)
+        nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(P), e)
+        smoother_scores[kr] = (float(np.mean(np.log(np.linalg.det(P)) + nees)),
+                               float(np.mean(nees)))
+    smoother_kr = min(smoother_scores, key=lambda q: smoother_scores[q][0])
+    noise = dataclasses.replace(noise, smoother_reading_inflation=float(smoother_kr))
     report = {
         "calibration_s": calibration,
         "slice_score_nees_by_inflation": {f"{a}x{b}": v for (a, b), v in scores.items()},
+        "slice_score_nees_smoother": {str(k): v for k, v in smoother_scores.items()},
         "epochs": int(kc),
         **readings,
-        "heading_fit_converged": bool(fit.success),
+        "odometry_fits_converged": heading_ok and along_ok,
     }
     return noise, report
 
@@ -362,6 +421,11 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
     }
 
 
+def for_smoother(noise: RecordedNoise) -> RecordedNoise:
+    """Return the noise model the smoother runs with (its own factor on reading sigmas)."""
+    return dataclasses.replace(noise, reading_inflation=noise.smoother_reading_inflation)
+
+
 # --- scoring ----------------------------------------------------------------------------------
 def score(
     t: FloatArray, truth: FloatArray, X: FloatArray, P: FloatArray | None, t_eval: float
@@ -480,7 +544,8 @@ def run_mrclam(data: str | Path | MrclamLog, options: MrclamOptions | None = Non
     estimates["dead_reckoning"] = (timed("dead_reckoning", lambda: dead_reckoning(ep)), None)
     causal: RecordedEstimate = timed("joint_causal", lambda: filter_causal(ep, noise))
     estimates["joint_causal"] = (causal.x, causal.P)
-    sm: RecordedEstimate = timed("joint_smoother", lambda: smooth(ep, noise, causal.x))
+    sm: RecordedEstimate = timed("joint_smoother",
+                                 lambda: smooth(ep, for_smoother(noise), causal.x))
     estimates["joint_smoother"] = (sm.x, sm.P)
     results: dict[str, Any] = {}
     for name, (X, P) in estimates.items():
@@ -497,7 +562,7 @@ def run_mrclam(data: str | Path | MrclamLog, options: MrclamOptions | None = Non
             r1 = score(ep1.t, truth, c1.x, c1.P, t_eval)
             entry["joint_causal"] = {"robots": r1, "mean": _mean_row(r1)}
             if opt.sweep_smoother:
-                s1 = smooth(ep1, noise, c1.x)
+                s1 = smooth(ep1, for_smoother(noise), c1.x)
                 r2 = score(ep1.t, truth, s1.x, s1.P, t_eval)
                 entry["joint_smoother"] = {"robots": r2, "mean": _mean_row(r2)}
             sweep[str(int(lid))] = entry
@@ -534,3 +599,77 @@ def write_summary(run: MrclamRun, out: Path) -> Path:
     return p
 
 
+
+
+ESTIMATOR_ROWS = ("dead_reckoning", "joint_causal", "joint_smoother")
+
+
+def format_table(summary: dict[str, Any]) -> str:
+    """Plain-text tables of the summary (per robot and the team mean; the one-landmark sweep)."""
+    lines = [f"MRCLAM {summary['run']}: evaluation after {summary['t_eval_s']:.0f} s of "
+             f"{summary['duration_s']:.0f} s, {summary['epochs']} epochs of "
+             f"{summary['step_s']} s, {summary['readings']} readings"]
+    head = (f"{'estimator':<16}{'robot':>6}{'RMSE mm':>9}{'head rad':>9}{'e60 mm':>8}"
+            f"{'e300 mm':>9}{'end mm':>8}{'NEES':>7}{'cov95':>7}")
+
+    def fmt(v: float | None, spec: str) -> str:
+        return format("-", f">{spec.split('.')[0]}") if v is None else format(v, spec)
+
+    def block(title: str, results: dict[str, Any]) -> None:
+        lines.append(title)
+        lines.append(head)
+        for name, res in results.items():
+            for r in [*res["robots"], {"robot": None, **res["mean"]}]:
+                who = "mean" if r["robot"] is None else str(int(r["robot"]))
+                lines.append(
+                    f"{name:<16}{who:>6}{fmt(r['rmse_position_mm'], '9.1f')}"
+                    f"{fmt(r['rmse_heading_rad'], '9.3f')}{fmt(r['error_60s_mm'], '8.0f')}"
+                    f"{fmt(r['error_300s_mm'], '9.0f')}{fmt(r['error_end_mm'], '8.0f')}"
+                    f"{fmt(r['nees_position'], '7.2f')}{fmt(r['coverage95'], '7.3f')}")
+
+    block("all 15 landmarks known", summary["all_landmarks"])
+    if summary["one_landmark"]:
+        lines.append("one landmark known (team mean per landmark)")
+        lines.append(f"{'landmark':>8}{'readings':>9}{'estimator':>16}{'RMSE mm':>9}"
+                     f"{'worst mm':>9}{'NEES':>7}{'cov95':>7}")
+        for lid, entry in summary["one_landmark"].items():
+            for name in ("joint_causal", "joint_smoother"):
+                if name not in entry:
+                    continue
+                m = entry[name]["mean"]
+                worst = max(r["rmse_position_mm"] for r in entry[name]["robots"])
+                lines.append(f"{lid:>8}{entry['readings']:>9}{name:>16}"
+                             f"{fmt(m['rmse_position_mm'], '9.0f')}{worst:9.0f}"
+                             f"{fmt(m['nees_position'], '7.2f')}{fmt(m['coverage95'], '7.3f')}")
+    n = summary["noise_fitted"]
+    d = summary["sensing_model_defaults"]
+    lines.append(
+        "fitted on the calibration slice: range sigma "
+        f"{n['range_sigma0']:.0f} mm + {n['range_sigma_slope']:.3f} r (landmarks), "
+        f"{n['robot_range_sigma0']:.0f} mm + {n['robot_range_sigma_slope']:.3f} r (robots); "
+        f"bearing sigma {n['bearing_sigma']:.4f} / {n['robot_bearing_sigma']:.4f} rad; "
+        f"bearing biases {[round(b, 4) for b in n['bearing_bias']]} rad; odometry lag "
+        f"{n['odometry_delay']:.2f} s, reading delay {n['reading_delay']:.3f} s; inflation "
+        f"x{n['motion_inflation']:g} (odometry variances), x{n['reading_inflation']:g} "
+        f"(reading sigmas). Sensing model defaults: {d['sigma_distance_mm']:.3f} mm, "
+        f"{d['sigma_bearing_rad']:.4f} rad.")
+    return "\n".join(lines)
+
+
+def run_command(data: Path | None, out: Path, *, plot: bool = True,
+                options: MrclamOptions | None = None) -> MrclamRun:
+    """``tetherswarm experiment mrclam --data DIR``: run, print, write summary and pictures."""
+    import typer
+
+    if data is None:
+        raise TetherswarmError("--data: the mrclam experiment needs the folder of an MRCLAM run")
+    run = run_mrclam(data, options)
+    typer.echo(format_table(run.summary))
+    path = write_summary(run, out)
+    typer.echo(f"summary: {path} ({run.summary['seconds']['total']:.0f} s)")
+    if plot:
+        from tetherswarm.plotting.mrclam import plot_errors, plot_trajectories
+
+        typer.echo(f"figure: {plot_trajectories(run, out / 'mrclam-trajectories.png')}")
+        typer.echo(f"figure: {plot_errors(run, out / 'mrclam-errors.png')}")
+    return run
