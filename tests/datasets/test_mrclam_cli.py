@@ -36,3 +36,13 @@ def test_data_option_on_another_experiment_exits_2(tmp_path: Path, capsys) -> No
     assert main(["experiment", "fig8", "--data", str(tmp_path), "--out",
                  str(tmp_path / "o")]) == 2
     assert "--data: only the mrclam experiment reads a data folder" in capsys.readouterr().err
+
+
+def test_mrclam_dry_run_reads_the_folder_and_stops(tmp_path: Path, capsys) -> None:
+    log = synthesize_log(SyntheticParams(duration=5.0), rng=np.random.default_rng(0))
+    folder = write_log(log, tmp_path / "run")
+    out = tmp_path / "o"
+    assert main(["experiment", "mrclam", "--data", str(folder), "--out", str(out),
+                 "--dry-run"]) == 0
+    assert "dry run: mrclam:" in capsys.readouterr().out
+    assert not (out / "summary.json").exists()

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Commands, Measurements, Roster
 from tetherswarm.estimation.belief import Belief, propagate
+from tetherswarm.interface.swarm_io import Commands, Measurements, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm
@@ -73,7 +73,8 @@ def first_order_terms(t: Trial) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     poses known, so the unknowns are the sensors' poses); ``g = D^T r_p`` with ``r_p`` the
     prior residuals at the true poses and ``D`` their Jacobian.
     """
-    from tetherswarm.estimation.joint import Layout, linearize, prepare, split_priors
+    from tetherswarm.estimation.factors import Layout, linearize
+    from tetherswarm.estimation.problem import prepare, split_priors
     from tetherswarm.estimation.types import LocalizerParams
 
     n = len(t.truth)

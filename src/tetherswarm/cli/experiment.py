@@ -8,7 +8,15 @@ from typing import Annotated, Any
 
 import typer
 
-from tetherswarm.cli import app, fail
+from tetherswarm.cli import app
+from tetherswarm.cli.checks import (
+    MAX_RUNS,
+    MAX_SEED,
+    ArgumentError,
+    check_cluster_address,
+    check_extra,
+    check_output_dir,
+)
 
 
 def _print_table(summary: dict[str, Any]) -> None:
@@ -76,15 +84,23 @@ def experiment(
     name: Annotated[
         str,
         typer.Argument(
-            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, calibrate, "
-            "mrclam (--data DIR), or a study another module registered."
+            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, faults, "
+            "calibrate, mrclam (--data DIR), or a study another module registered."
         ),
     ],
-    runs: Annotated[int | None, typer.Option(help="Trials (default: the paper's).")] = None,
-    seed: Annotated[int | None, typer.Option(help="Seed of the trial streams.")] = None,
+    runs: Annotated[
+        int | None, typer.Option(min=1, max=MAX_RUNS, help="Trials (default: the paper's).")
+    ] = None,
+    seed: Annotated[
+        int | None, typer.Option(min=0, max=MAX_SEED, help="Seed of the trial streams.")
+    ] = None,
     jobs: Annotated[
         int | None,
-        typer.Option(help="Local worker processes (default: all cores; 1: in-process)."),
+        typer.Option(
+            min=1,
+            help="Local worker processes (default and at most: min(cores, trials); "
+            "1: in-process).",
+        ),
     ] = None,
     cluster: Annotated[
         str | None,
@@ -111,10 +127,21 @@ def experiment(
     ] = None,
     replay: Annotated[
         int | None,
-        typer.Option(help="Re-run trial K alone (no store written) and print its rows."),
+        typer.Option(
+            min=0,
+            max=MAX_RUNS - 1,
+            help="Re-run trial K alone (no store written) and print its rows.",
+        ),
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    dry_run: Annotated[
+        bool,
+        typer.Option(
+            "--dry-run",
+            help="Check the study, its scenario, the store and every option, then stop.",
+        ),
+    ] = False,
     data: Annotated[
         Path | None,
         typer.Option(help="Folder of a recorded run (mrclam: one MRCLAM data set run)."),
@@ -139,20 +166,39 @@ def experiment(
         overrides=tuple(overrides or ()),
     )
     out_dir = Path("results") / name if out is None else out
+    if data is not None and name != "mrclam":
+        raise ArgumentError(f"--data: only the mrclam experiment reads a data folder, not {name!r}")
+    if cluster is not None:
+        check_cluster_address(cluster)
+        check_extra("dask.distributed")
+    if replay is None:
+        check_output_dir(out_dir, "--out")
     if name == "mrclam":
         from tetherswarm.experiments.mrclam import run_command
 
-        run_command(data, out_dir, plot=plot)
+        run_command(data, out_dir, plot=plot, dry_run=dry_run)
         return
-    if data is not None:
-        raise fail(f"--data: only the mrclam experiment reads a data folder, not {name!r}")
     if name == "calibrate":
         from tetherswarm.experiments.calibration import run_calibration
 
+        if dry_run:
+            typer.echo("dry run: calibrate: every option checked; nothing computed")
+            return
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
     study = get_study(name)
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
+    prepared = study.prepare(options)  # the scenario is checked before anything is opened
+    finished = Store.check(store_path, write=replay is None)
+    if dry_run:
+        typer.echo(
+            f"dry run: {study.name}, {prepared.runs} trials (seed {prepared.seed}); store "
+            f"{store_path}: "
+            + ("new" if finished is None else f"{len(finished & set(range(prepared.runs)))} "
+               "of them stored")
+            + "; every option checked; nothing computed"
+        )  # fmt: skip
+        return
     if replay is not None:
         key = None
         stored_rows = None
@@ -173,8 +219,6 @@ def experiment(
             if not same:
                 raise typer.Exit(code=1)
         return
-    if runs is not None and runs < 1:
-        raise fail(f"--runs: must be >= 1, got {runs}")
     result = run_study(
         study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
     )

@@ -656,13 +656,22 @@ def format_table(summary: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def run_command(data: Path | None, out: Path, *, plot: bool = True,
-                options: MrclamOptions | None = None) -> MrclamRun:
-    """``tetherswarm experiment mrclam --data DIR``: run, print, write summary and pictures."""
+def run_command(data: Path | None, out: Path, *, plot: bool = True, dry_run: bool = False,
+                options: MrclamOptions | None = None) -> MrclamRun | None:
+    """``tetherswarm experiment mrclam --data DIR``: run, print, write summary and pictures.
+
+    ``dry_run``: read and check the folder, then stop (returns None).
+    """
     import typer
 
     if data is None:
         raise TetherswarmError("--data: the mrclam experiment needs the folder of an MRCLAM run")
+    if dry_run:
+        log = read_log(data)
+        typer.echo(f"dry run: mrclam: {data} read ({len(log.robots)} robots, "
+                   f"{log.t_end - log.t_start:.0f} s, "
+                   f"{sum(len(r.measurements) for r in log.robots)} readings); nothing computed")
+        return None
     run = run_mrclam(data, options)
     typer.echo(format_table(run.summary))
     path = write_summary(run, out)
