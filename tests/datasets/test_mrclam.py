@@ -284,3 +284,20 @@ def test_one_landmark_inputs_keep_only_that_landmark_and_the_robots(estimated) -
     ep = make_epochs(inputs)
     assert set(ep.subject[ep.landmark >= 0].tolist()) == {9}
     np.testing.assert_array_equal(ep.p_GL, log.p_GL[log.landmark_ids == 9])
+
+
+def test_ground_truth_gaps_are_not_scored(estimated) -> None:
+    log, _, _, ep, causal, _ = estimated
+    g = log.robots[1].groundtruth
+    cut = (g[:, 0] > 80.0) & (g[:, 0] < 90.0)
+    robots = list(log.robots)
+    robots[1] = dataclasses.replace(robots[1], groundtruth=g[~cut])
+    gappy = dataclasses.replace(log, robots=tuple(robots))
+    truth = truth_at(gappy, ep.t)
+    inside = (ep.t > 80.5) & (ep.t < 89.5)
+    assert np.isnan(truth[inside, 1]).all() and np.isfinite(truth[:, [0, 2, 3, 4]]).all()
+    rows = score(ep.t, truth, causal.x, causal.P, log.t_start + 60.0)
+    ev = (ep.t >= log.t_start + 60.0) & np.isfinite(truth[:, 1, 0])
+    e = np.hypot(*(causal.x[ev, 1, :2] - truth[ev, 1, :2]).T)
+    assert rows[1]["rmse_position_mm"] == pytest.approx(np.sqrt(np.mean(e**2)))
+    assert np.isfinite([r["nees_position"] for r in rows]).all()

@@ -49,14 +49,27 @@ CHI2_2_95 = 5.991
 
 
 # --- truth (experiment layer only) ------------------------------------------------------------
+#: Longest gap [s] between ground-truth records across which the truth is interpolated.
+MAX_TRUTH_GAP = 0.5
+
+
 def truth_at(log: MrclamLog, t: FloatArray) -> FloatArray:
-    """Ground-truth poses ``(len(t), R, 3)`` interpolated at ``t`` [s] (headings wrapped)."""
+    """Ground-truth poses ``(len(t), R, 3)`` interpolated at ``t`` [s] (headings wrapped).
+
+    NaN where the Vicon record has a gap longer than :data:`MAX_TRUTH_GAP` around ``t`` or
+    ``t`` lies outside it (a robot out of the cameras' view): such instants are not scored.
+    """
+    t = np.asarray(t, dtype=float)
     out = np.empty((len(t), len(log.robots), 3))
     for i, r in enumerate(log.robots):
         g = r.groundtruth
         out[:, i, 0] = np.interp(t, g[:, 0], g[:, 1])
         out[:, i, 1] = np.interp(t, g[:, 0], g[:, 2])
         out[:, i, 2] = wrap_angle(np.interp(t, g[:, 0], np.unwrap(g[:, 3])))
+        j = np.clip(np.searchsorted(g[:, 0], t), 1, len(g) - 1)
+        gap = g[j, 0] - g[j - 1, 0]
+        bad = (gap > MAX_TRUTH_GAP) | (t < g[0, 0]) | (t > g[-1, 0])
+        out[bad, i] = np.nan
     return out
 
 
@@ -82,6 +95,9 @@ def inputs_from_log(
         m[:, 0] -= reading_delay
         meas.append(m)
     X0 = truth_at(log, np.array([t_start]))[0]
+    if not np.isfinite(X0).all():
+        raise TetherswarmError(f"--data: no ground truth at the start ({t_start:.2f} s) of "
+                               f"robots {sorted(set(np.flatnonzero(~np.isfinite(X0[:, 0])) + 1))}")
     return RecordedInputs(
         odometry=tuple(r.odometry + np.array([odometry_delay, 0.0, 0.0]) for r in log.robots),
         measurements=tuple(meas),
@@ -187,6 +203,17 @@ def fit_odometry_delay(log: MrclamLog, t_cal: float, *, max_delay: float = 0.5) 
     return float(lags[int(np.argmin(cost))])
 
 
+def _slice_score(
+    est: RecordedEstimate, truth: FloatArray, settle: NDArray[np.bool_]
+) -> tuple[float, float]:
+    """Mean ``log det P + NEES`` of the position errors over ``settle`` epochs, and mean NEES."""
+    e = (est.x[settle, :, :2] - truth[settle, :, :2]).reshape(-1, 2)
+    P = est.P[settle, :, :2, :2].reshape(-1, 2, 2)
+    ok = np.isfinite(e).all(axis=1)
+    nees = np.einsum("ka,kab,kb->k", e[ok], np.linalg.inv(P[ok]), e[ok])
+    return float(np.mean(np.log(np.linalg.det(P[ok])) + nees)), float(np.mean(nees))
+
+
 def calibrate(
     log: MrclamLog, *, step: float = 0.25, calibration: float = 120.0,
     motion_inflations: Sequence[float] = (1.0, 3.0, 10.0, 30.0, 100.0),
@@ -263,11 +290,7 @@ def calibrate(
         for kr in reading_inflations:
             est = filter_causal(ep_cal, dataclasses.replace(
                 noise, motion_inflation=km, reading_inflation=kr))
-            e = (est.x[settle, :, :2] - truth_cal[settle, :, :2]).reshape(-1, 2)
-            P = est.P[settle, :, :2, :2].reshape(-1, 2, 2)
-            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(P), e)
-            scores[(km, kr)] = (float(np.mean(np.log(np.linalg.det(P)) + nees)),
-                                float(np.mean(nees)))
+            scores[(km, kr)] = _slice_score(est, truth_cal, settle)
     km, kr = min(scores, key=lambda q: scores[q][0])
     noise = dataclasses.replace(noise, motion_inflation=float(km), reading_inflation=float(kr))
     # The smoother uses every reading twice as hard (past and future): the same score, on
@@ -276,11 +299,7 @@ def calibrate(
     smoother_scores = {}
     for kr in sorted({*reading_inflations, 2.0 * max(reading_inflations)}):
         est = smooth(ep_cal, dataclasses.replace(noise, reading_inflation=kr), causal_cal.x)
-        e = (est.x[settle, :, :2] - truth_cal[settle, :, :2]).reshape(-1, 2)
-        P = est.P[settle, :, :2, :2].reshape(-1, 2, 2)
-        nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(P), e)
-        smoother_scores[kr] = (float(np.mean(np.log(np.linalg.det(P)) + nees)),
-                               float(np.mean(nees)))
+        smoother_scores[kr] = _slice_score(est, truth_cal, settle)
     smoother_kr = min(smoother_scores, key=lambda q: smoother_scores[q][0])
     noise = dataclasses.replace(noise, smoother_reading_inflation=float(smoother_kr))
     report = {
@@ -317,9 +336,10 @@ def _reading_residuals(log: MrclamLog, t_lo: float, t_hi: float) -> dict[str, Fl
         g = rl.groundtruth
         th = np.unwrap(g[:, 3])
         w = np.interp(m[:, 0], (g[1:, 0] + g[:-1, 0]) / 2, np.diff(th) / np.diff(g[:, 0]))
+        fin = np.isfinite(rt) & np.isfinite(bt)
         for k, v in (("obs", np.full(len(m), i)), ("subj", subj), ("r", rt),
                      ("er", m[:, 2] - rt), ("eb", wrap_angle(m[:, 3] - bt)), ("w", w)):
-            cols[k].append(np.asarray(v, dtype=float))
+            cols[k].append(np.asarray(v, dtype=float)[fin])
     if not cols["r"]:
         raise TetherswarmError("calibration: no readings in the calibration slice")
     return {k: np.concatenate(v) for k, v in cols.items()}
@@ -433,10 +453,11 @@ def score(
     """Per robot: RMSE, errors at 60 s / 300 s after ``t_eval`` and at the end, NEES, coverage.
 
     ``X`` (N, R, >=3) estimates, ``P`` (N, R, >=2, >=2) covariances (None: no bound).
+    Epochs without ground truth (NaN in ``truth``) are left out, robot by robot.
     """
-    ev = t >= t_eval
     out = []
     for i in range(truth.shape[1]):
+        ev = (t >= t_eval) & np.isfinite(truth[:, i, 0])
         e = X[ev, i, :2] - truth[ev, i, :2]
         eh = wrap_angle(X[ev, i, 2] - truth[ev, i, 2])
         en = np.hypot(e[:, 0], e[:, 1])
