@@ -12,6 +12,7 @@ from tetherswarm.cli import app
 from tetherswarm.cli.checks import (
     MAX_RUNS,
     MAX_SEED,
+    ArgumentError,
     check_cluster_address,
     check_extra,
     check_output_dir,
@@ -84,7 +85,7 @@ def experiment(
         str,
         typer.Argument(
             help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, faults, "
-            "calibrate, or a study another module registered."
+            "calibrate, mrclam (--data DIR), or a study another module registered."
         ),
     ],
     runs: Annotated[
@@ -150,6 +151,10 @@ def experiment(
             help="Check the study, its scenario, the store and every option, then stop.",
         ),
     ] = False,
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Folder of a recorded run (mrclam: one MRCLAM data set run)."),
+    ] = None,
 ) -> None:
     """Run or resume a study; print its table, write OUT/summary.json and OUT/NAME.png."""
     from tetherswarm.experiments.monte_carlo import (
@@ -170,11 +175,18 @@ def experiment(
         overrides=tuple(overrides or ()),
     )
     out_dir = Path("results") / name if out is None else out
+    if data is not None and name != "mrclam":
+        raise ArgumentError(f"--data: only the mrclam experiment reads a data folder, not {name!r}")
     if cluster is not None:
         check_cluster_address(cluster)
         check_extra("dask.distributed")
     if replay is None:
         check_output_dir(out_dir, "--out")
+    if name == "mrclam":
+        from tetherswarm.experiments.mrclam import run_command
+
+        run_command(data, out_dir, plot=plot, dry_run=dry_run)
+        return
     if name == "calibrate":
         from tetherswarm.experiments.calibration import run_calibration
 
