@@ -35,7 +35,8 @@ Schema (defaults in brackets; ``[x, y]`` in mm)::
                             anchor_count: null, max_step: 100.0, reach: 0.8, max_phases: 40,
                             max_corrections: 5, cycle: true, face_first: true}}
     planner: {safety_factor: 2.0, clearance: 10.0, path_method: visibility|rrtstar,
-              connectivity_search: auto|exhaustive|tabu, allocation: exact|ga,
+              connectivity_search: auto|exhaustive|tabu,
+              allocation: optimal|optimal-full|stagewise|exact|ga,
               delta_overrides: {L1: 0.01, ...}, seed: int [scenario seed]}
     events: [{kind: sensor_failure | switch_failure, configuration: i (1..n_c),
               member: "S3"}]                                                   [[]]

@@ -291,7 +291,7 @@ class ControllerSpec(_Spec):
 
     max_error: Annotated[Finite, Field(ge=0.0)] = _CONTROLLER.max_error
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _CONTROLLER.max_corrections
-    estimator: Literal["paper", "joint"] = _LOCALIZER.method
+    estimator: Literal["paper", "joint"] = _LOCALIZER.method  # type: ignore[assignment]
     robust: Bool = _LOCALIZER.robust
     sensor_feedback: Bool = _CONTROLLER.sensor_feedback
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
@@ -327,7 +327,7 @@ class PlannerSpec(_Spec):
     clearance: Annotated[Finite, Field(ge=0.0)] = _PLANNER.clearance
     path_method: Literal["visibility", "rrtstar"] = _PLANNER.path_method
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = _PLANNER.connectivity_search
-    allocation: Literal["exact", "ga"] = _PLANNER.allocation
+    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = _PLANNER.allocation
     delta_overrides: dict[Str, Annotated[Finite, Field(gt=0.0)]] = Field(default_factory=dict)
     seed: Annotated[Int, Field(ge=0)] | None = None
 
