@@ -23,12 +23,12 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         "geometry",
         "world",
         "models",
-        "interface",
+        "interface datasets",
         "planning estimation",
         "control",
         "simulation",
         "experiments",
-        "cli plotting adapters",
+        "cli plotting adapters export",
         "__main__",
     )
 )
