@@ -23,7 +23,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         "geometry",
         "world",
         "models",
-        "interface",
+        "interface datasets",
         "planning estimation",
         "control",
         "simulation",

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from tetherswarm import registry
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
+from tetherswarm.control.inchworm import InchwormParams, run_inchworm
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
 from tetherswarm.errors import RunAborted
@@ -44,7 +45,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-STRATEGIES = ("tether", "open-loop", "static")
+STRATEGIES = ("tether", "open-loop", "static", "inchworm")
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,7 +153,7 @@ class RunResult:
     Parameters
     ----------
     scenario : str
-    strategy : {"tether", "open-loop", "static"}
+    strategy : {"tether", "open-loop", "static", "inchworm"}
     seed : int or None
         Seed the simulator's stream came from (None: the caller gave a generator).
     estimator : str or None
@@ -339,6 +340,7 @@ def run_scenario(
     plan: Plan | None = None,
     replanning: bool = True,
     replan_params: ReplanParams | None = None,
+    inchworm: InchwormParams | None = None,
     progress: Callable[[str, int], None] | None = None,
 ) -> RunResult:
     """Run one strategy on ``setup`` and score it against the truth.
@@ -346,7 +348,7 @@ def run_scenario(
     Parameters
     ----------
     setup : Setup
-    strategy : {"tether", "open-loop", "static"}
+    strategy : {"tether", "open-loop", "static", "inchworm"}
     estimator : str, optional
         A registered estimator (:mod:`tetherswarm.registry`): overrides the set-up's
         localization method.
@@ -366,6 +368,10 @@ def run_scenario(
         on revealed obstacles, lost sensors and failed connectivity switches (tether
         strategy). False: the events are only recorded (the baseline of the ``faults`` study).
     replan_params : ReplanParams, optional
+    inchworm : InchwormParams, optional
+        Settings of the ``"inchworm"`` strategy (default: the set-up's ``controller.inchworm``);
+        it runs with the robots only (no mobile sensors) and never uses the home base or
+        landmarks.
     progress : callable, optional
         Called as ``progress(stage, configuration)``: ``("planning", 0)`` before planning,
         then with the stage and configuration of every command sent to the robots.
@@ -411,6 +417,8 @@ def run_scenario(
     if strategy == "static":
         n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
         roster = Roster(setup.roster.n_robots, n_drops)
+    elif strategy == "inchworm":
+        roster = Roster(setup.roster.n_robots, 0)
     X0 = initial_poses(configurations[0], roster)
     swarm_class = registry.make("backend", backend)  # adapters are imported only here, lazily
     sim: Backend = swarm_class(setup.world, roster, X0, motion=setup.motion,
@@ -484,6 +492,11 @@ def run_scenario(
             log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
     elif strategy == "open-loop":
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
+    elif strategy == "inchworm":
+        log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
+                           sensing=setup.sensing, params=controller,
+                           inchworm=inchworm if inchworm is not None else setup.inchworm,
+                           on_checkpoint=on_checkpoint)  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
                          sensing=setup.sensing, planner=setup.planner, params=controller,

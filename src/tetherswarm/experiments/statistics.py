@@ -68,8 +68,9 @@ FRACTIONS = frozenset(
     ]
 )
 
-#: Metrics whose values are real numbers of any sign (none of the built-in studies has one).
-SIGNED: frozenset[str] = frozenset()
+#: Metrics whose values are real numbers of any sign: the ``inchworm`` study's ``slope`` of the
+#: error against the distance travelled (a bounded error can have a slightly negative one).
+SIGNED: frozenset[str] = frozenset({"slope"})
 
 #: Interval methods by range: what ``summary.json`` records in each row's ``interval``.
 METHODS = {"fraction": "wilson", "nonnegative": "log-t", "real": "t"}
@@ -141,10 +142,13 @@ def metric_interval(
     ``"t"`` (Student t, :func:`mean_ci`) for a signed one. ``std``, ``lo`` and ``hi`` are
     None for fewer than 2 samples.
 
+    A metric not listed as a fraction or signed is taken as non-negative while its values are;
+    one with a negative value gets the Student-t interval (``"t"``).
+
     Raises
     ------
     ValueError
-        A value lies outside the metric's range.
+        A fraction outside [0, 1].
     """
     kind = metric_range(metric)
     mean, std, lo, hi = mean_ci(samples, level)
@@ -152,7 +156,7 @@ def metric_interval(
     if kind == "fraction" and (np.any(x < 0.0) or np.any(x > 1.0)):
         raise ValueError(f"{metric}: a fraction outside [0, 1] ({x.min()}..{x.max()})")
     if kind == "nonnegative" and np.any(x < 0.0):
-        raise ValueError(f"{metric}: a negative value ({x.min()}) of a non-negative metric")
+        kind = "real"  # a metric with negative values is signed (one a study did not list)
     if std is None:
         return mean, std, lo, hi, METHODS[kind]
     if kind == "fraction":
