@@ -34,12 +34,26 @@ class ConnectivitySample:
     connected: bool
 
 
+@dataclass(frozen=True)
+class ContactRecord:
+    """A member stopped at an obstacle: which, during which move, and the obstacles touched.
+
+    ``obstacles`` index ``world.obstacles`` of the true world (known or not in the scenario).
+    """
+
+    stage: str
+    configuration: int
+    member: int
+    obstacles: tuple[int, ...]
+
+
 @dataclass
 class SimulationLog:
     """What the simulator recorded; read by the experiment layer only."""
 
     connectivity: list[ConnectivitySample] = field(default_factory=list)
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
+    contacts: list[ContactRecord] = field(default_factory=list)
 
     def connectivity_fraction(self, configuration: int) -> float | None:
         """Fraction of samples of a configuration whose chain held (None: none recorded)."""
@@ -166,6 +180,10 @@ class SimulatedSwarm:
         revealed_idx: set[int] = set()
         for j in np.flatnonzero(contact):
             revealed_idx |= touched[j]
+            stop = ContactRecord(
+                commands.stage, commands.configuration, int(m[j]), tuple(sorted(touched[j]))
+            )
+            self.log.contacts.append(stop)
         revealed_idx |= self._links_cut(commands)
         new = sorted(revealed_idx - self._revealed)
         self._revealed |= set(new)

@@ -46,7 +46,7 @@ from tetherswarm.control.interfaces import HOME, Commands, Executed, Roster
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
-from tetherswarm.simulation import SimulatedSwarm
+from tetherswarm.simulation import ContactRecord, SimulatedSwarm
 from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
@@ -266,11 +266,16 @@ class IrSimSwarm(SimulatedSwarm):
             if hit.any():
                 for i in np.flatnonzero(hit):
                     robot = self._robots[m[i]]
-                    revealed_idx |= {
+                    touched = {
                         self._obstacle_index[o.name]
                         for o in robot.collision_obj
                         if o.name in self._obstacle_index
                     }
+                    revealed_idx |= touched
+                    stop = ContactRecord(
+                        commands.stage, commands.configuration, int(m[i]), tuple(sorted(touched))
+                    )
+                    self.log.contacts.append(stop)
                     robot.set_state(_to_irsim_state(before[i]))
                     odometer[i] -= v[i] * dt
                 self.env.refresh()  # IR-SIM's collision flags for the restored poses

@@ -90,6 +90,9 @@ class ConfigurationResult:
         Desired, final true and final believed robot positions [mm].
     p_GS_true : (n_S, 2) ndarray
         True sensor positions at the end [mm].
+    contacts_known, contacts_unknown : int
+        Times a member stopped at an obstacle the scenario's map shows / does not show,
+        during the moves of ``C_i``.
     """
 
     index: int
@@ -114,6 +117,8 @@ class ConfigurationResult:
     p_GR_true: FloatArray
     p_GR_est: FloatArray
     p_GS_true: FloatArray
+    contacts_known: int = 0
+    contacts_unknown: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -140,6 +145,7 @@ class ConfigurationResult:
             "p_GR_true": self.p_GR_true.tolist(),
             "p_GR_est": self.p_GR_est.tolist(),
             "p_GS_true": self.p_GS_true.tolist(),
+            "contacts": {"known": self.contacts_known, "unknown": self.contacts_unknown},
         }
 
 
@@ -179,6 +185,9 @@ class RunResult:
         configurations are those completed before.
     replans : tuple of Replan
         The re-plans the controller used (IV.C), in order.
+    contacts_known, contacts_unknown : int
+        Times a member stopped at an obstacle the scenario's map shows / does not show, over
+        the whole run (per configuration in :attr:`configurations`).
     """
 
     scenario: str
@@ -199,6 +208,8 @@ class RunResult:
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
     aborted: str | None = None
     replans: tuple[Replan, ...] = ()
+    contacts_known: int = 0
+    contacts_unknown: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``result.json`` content (all but ``timings`` is reproducible)."""
@@ -213,6 +224,7 @@ class RunResult:
             "p_m": self.p_m if np.isfinite(self.p_m) else None,
             "aborted": self.aborted,
             "sensors_used": self.sensors_used,
+            "contacts": {"known": self.contacts_known, "unknown": self.contacts_unknown},
             "n_robots": self.roster.n_robots,
             "n_sensors": self.roster.n_sensors,
             "configurations": [c.to_dict() for c in self.configurations],
@@ -299,6 +311,19 @@ def _fraction(
     """Fraction of the samples of configuration ``i`` in ``stages`` whose chain held."""
     flags = [s.connected for s in samples if s.configuration == i and s.stage in stages]
     return float(np.mean(flags)) if flags else None
+
+
+def _contact_counts(sim: Any, world: World) -> dict[tuple[int, bool], int]:
+    """Contacts per (configuration, obstacle known on the scenario's map) from the simulator.
+
+    A contact touching known and unknown obstacles at once counts as known. Simulators
+    without a contact log (other backends) count none.
+    """
+    out: dict[tuple[int, bool], int] = {}
+    for c in getattr(getattr(sim, "log", None), "contacts", ()):
+        known = any(world.obstacles[j].known for j in c.obstacles) or not c.obstacles
+        out[(c.configuration, known)] = out.get((c.configuration, known), 0) + 1
+    return out
 
 
 def run_scenario(
@@ -457,6 +482,7 @@ def run_scenario(
                          on_checkpoint=on_checkpoint)  # fmt: skip
     t_run = time.perf_counter() - t0
 
+    contacts = _contact_counts(sim, setup.world)
     results = []
     X_prev = X0
     e_final, travel = [], []
@@ -496,6 +522,8 @@ def run_scenario(
                 p_GR_true=s.X_final[robots, :2].copy(),
                 p_GR_est=s.p_GR_est,
                 p_GS_true=s.X_final[roster.sensors, :2].copy(),
+                contacts_known=contacts.get((i, True), 0),
+                contacts_unknown=contacts.get((i, False), 0),
             )
         )
         X_prev = s.X_final
@@ -522,6 +550,8 @@ def run_scenario(
         frames=list(sim.log.frames) if record_frames else [],
         aborted=str(aborted) if aborted is not None else None,
         replans=tuple(replanner.replans) if replanner is not None else (),
+        contacts_known=sum(n for (_, known), n in contacts.items() if known),
+        contacts_unknown=sum(n for (_, known), n in contacts.items() if not known),
     )
     if aborted is not None:
         aborted.partial = result
