@@ -41,7 +41,8 @@ def _print_table(summary: dict[str, Any]) -> None:
     console.print(table)
     if "table1" in summary:
         _print_table1(console, summary["table1"])
-    for key in ("delta_overrides", "tip_error_slope_per_node", "connected_fraction"):
+    for key in ("delta_overrides", "tip_error_slope_per_node", "connected_fraction",
+                "generalization"):
         if key in summary:
             console.print(f"{key}: {json.dumps(summary[key])}")
 
@@ -113,6 +114,13 @@ def experiment(
         int | None,
         typer.Option(help="Re-run trial K alone (no store written) and print its rows."),
     ] = None,
+    export_world: Annotated[
+        int | None,
+        typer.Option(
+            help="Write generated world K of the study (generalization) as a scenario file "
+            "into OUT and stop."
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
 ) -> None:
@@ -141,6 +149,14 @@ def experiment(
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
     study = get_study(name)
+    if export_world is not None:
+        import importlib
+
+        exporter = getattr(importlib.import_module(study.module), "export_world", None)
+        if exporter is None:
+            raise fail(f"--export-world: the {study.name} study has no generated worlds")
+        typer.echo(f"world {export_world}: {exporter(options, export_world, out_dir)}")
+        return
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
     if replay is not None:
         key = None

@@ -336,6 +336,32 @@ def plot_generic(summary: Summary) -> Figure:
     return fig
 
 
+def plot_generalization(summary: Summary) -> Figure:
+    """Draw the generated worlds' error per configuration and the run-level fractions."""
+    fig, (ax, ax2) = _subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.6, 1]})
+    _errorbar(ax, summary, "open_loop", "e_m", marker="D", color="tab:green", label="open loop")
+    _errorbar(ax, summary, "tether", "e_m", marker="o", color="tab:red", label="tether")
+    _finish_per_configuration(ax, summary)
+    g = summary.get("generalization", {})
+    bars = [
+        ("worlds refused", g.get("refusal_rate")),
+        ("tether: no known contact", g.get("tether", {}).get("no_known_contact_fraction")),
+        ("open loop: no known contact",
+         g.get("open_loop", {}).get("no_known_contact_fraction")),
+        ("tether: every tether connected", g.get("tether", {}).get("all_connected_fraction")),
+    ]
+    labels = [label for label, _ in bars]
+    values = [0.0 if v is None else float(v) for _, v in bars]
+    ax2.barh(range(len(bars)), values, color=["0.5", "tab:red", "tab:green", "tab:red"])
+    ax2.set_yticks(range(len(bars)), labels, fontsize=8)
+    ax2.set_xlim(0, 1)
+    ax2.set_xlabel("fraction of worlds / runs")
+    ax2.invert_yaxis()
+    ax2.grid(alpha=0.3, axis="x")
+    _caption(fig, summary)
+    return fig
+
+
 #: Figure of each study; other modules may add theirs.
 PLOTTERS: dict[str, Callable[[Summary], Figure]] = {
     "fig8": plot_fig8,
@@ -345,6 +371,7 @@ PLOTTERS: dict[str, Callable[[Summary], Figure]] = {
     "a1-length": plot_a1_length,
     "a1-landmark": plot_a1_landmark,
     "a1-nodes": plot_a1_nodes,
+    "generalization": plot_generalization,
 }
 
 
