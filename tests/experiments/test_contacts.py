@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from tetherswarm.control.interfaces import Commands, Roster
 from tetherswarm.experiments.single_run import _contact_counts
+from tetherswarm.interface.swarm_io import Commands, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

@@ -424,7 +424,9 @@ def minimum_sensors(data: dict[str, Any], max_sensors: int) -> tuple[int | None,
     setup = scenario_from_data(data, source="generated world").setup()
     world = setup.world.known()
     params = setup.planner
-    graph = VisibilityGraph(world, clearance=params.clearance)
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=params.clearance, bounds=world.bounds
+    )
     if params.path_method == "rrtstar":  # pragma: no cover - generated worlds use visibility
         raise ValueError("minimum_sensors: generated worlds plan on the visibility graph")
     centroids = np.array([c.centroid for c in setup.configurations])
