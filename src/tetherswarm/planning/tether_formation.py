@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 from numpy.typing import ArrayLike, NDArray
 
 from tetherswarm.geometry.regions import Region
@@ -78,15 +79,67 @@ def place_nodes(path: ArrayLike, spacing: float, n_nodes: int) -> FloatArray:
     return np.vstack([inner, p[-1:]])
 
 
-def place_nodes_around_corners(path: ArrayLike, spacing: float, region: Region) -> FloatArray:
+def links_clear(
+    p_a: ArrayLike,
+    p_b: ArrayLike,
+    region: Region,
+    clearance: float,
+    *,
+    relaxed: ArrayLike | None = None,
+) -> NDArray[np.bool_]:
+    """Whether each link ``p_a[k] -> p_b[k]`` keeps ``clearance`` [mm] from the obstacles.
+
+    A ``relaxed`` link (one to a connectivity point or a configuration centroid that itself
+    stands closer than ``clearance`` to an obstacle) needs only to stay out of the obstacles'
+    interior, as the shortest paths' links to such points do
+    (:mod:`~tetherswarm.geometry.shortest_path`). With ``clearance`` 0 this is line of sight.
+
+    >>> r = Region([[(0, 0), (10, 0), (10, 10), (0, 10)]])
+    >>> links_clear([[-20, 12], [-20, 15]], [[30, 12], [30, 15]], r, 5.0).tolist()
+    [False, True]
+    """
+    a = np.atleast_2d(np.asarray(p_a, dtype=float))
+    b = np.atleast_2d(np.asarray(p_b, dtype=float))
+    sight = region.line_of_sight(a, b)
+    if clearance <= 0.0 or region.is_empty or len(a) == 0:
+        return sight
+    segments = shapely.linestrings(np.stack([a, b], axis=1))
+    degenerate = np.all(a == b, axis=1)
+    if degenerate.any():
+        segments[degenerate] = shapely.points(a[degenerate])
+    far = shapely.distance(region.geometry, segments) >= clearance - _clearance_tolerance(clearance)
+    if relaxed is None:
+        return sight & far
+    return np.where(np.asarray(relaxed, dtype=bool), sight, sight & far)
+
+
+def _clearance_tolerance(clearance: float) -> float:
+    """Return the rounding allowance [mm] on a clearance (links on inflated edges sit on it)."""
+    return 1e-9 * clearance + 1e-7
+
+
+def within_clearance(p: ArrayLike, region: Region, clearance: float) -> NDArray[np.bool_]:
+    """Whether each point stands closer than ``clearance`` [mm] to an obstacle."""
+    pts = np.atleast_2d(np.asarray(p, dtype=float))
+    if clearance <= 0.0 or region.is_empty or len(pts) == 0:
+        return np.zeros(len(pts), dtype=bool)
+    d = shapely.distance(region.geometry, shapely.points(pts))
+    return np.asarray(d < clearance - _clearance_tolerance(clearance), dtype=bool)
+
+
+def place_nodes_around_corners(
+    path: ArrayLike, spacing: float, region: Region, *, clearance: float = 0.0
+) -> FloatArray:
     """Nodes along a bent path that keep every link in sight: eq. (11) plus corner nodes.
 
     Walking from the connectivity point, the next node goes ``spacing`` further along the
-    path, unless the straight link to it would cut an obstacle's corner; then it goes on the
-    last path vertex before that point (vertices of the visibility-graph path lie on the
-    clearance-inflated obstacles, so both links around a corner are in sight). The last node
-    is the path's end. On a straight path this is exactly :func:`place_nodes`, eq. (13)'s
-    count; each corner it has to honour costs at most one node more.
+    path if the link to it keeps ``clearance`` from the obstacles (:func:`links_clear`);
+    otherwise on the farthest path vertex before that point whose link does (a vertex of a
+    visibility-graph path lies on the clearance-inflated obstacles, and the path's own
+    segments keep the clearance, so the next vertex always does). Every bend the link would
+    cut is honoured, however many fall within one spacing. The last node is the path's end.
+    On a straight path this is exactly :func:`place_nodes`, eq. (13)'s count, the fewest any
+    chain can have; each corner it has to honour costs at most one node more.
 
     >>> place_nodes_around_corners([[0, 0], [250, 0]], 100.0, Region([])).tolist()
     [[100.0, 0.0], [200.0, 0.0], [250.0, 0.0]]
@@ -97,17 +150,23 @@ def place_nodes_around_corners(path: ArrayLike, spacing: float, region: Region) 
     seg = np.hypot(*np.diff(p, axis=0).T)
     cum = np.concatenate([[0.0], np.cumsum(seg)])
     total = float(cum[-1])
+    start_close, end_close = within_clearance(p[[0, -1]], region, clearance)
     nodes: list[FloatArray] = []
     s = 0.0
     here = p[0]
     while total - s > LENGTH_TOLERANCE:
         t = min(s + spacing, total)
-        q = p[-1] if t >= total - LENGTH_TOLERANCE else points_at_arc_length(p, [t])[0]
-        if not region.line_of_sight(here[None], q[None])[0]:
+        last = t >= total - LENGTH_TOLERANCE
+        q = p[-1] if last else points_at_arc_length(p, [t])[0]
+        relax = (start_close and s == 0.0) or (end_close and last)
+        if not links_clear(here[None], q[None], region, clearance, relaxed=[relax])[0]:
             between = np.flatnonzero((cum > s + LENGTH_TOLERANCE) & (cum < t - LENGTH_TOLERANCE))
             if len(between):
-                t = float(cum[between[-1]])
-                q = p[between[-1]]
+                first = np.full(len(between), start_close and s == 0.0)
+                ok = links_clear(np.repeat(here[None], len(between), axis=0), p[between],
+                                 region, clearance, relaxed=first)  # fmt: skip
+                k = int(between[np.flatnonzero(ok)[-1]]) if ok.any() else int(between[0])
+                t, q = float(cum[k]), p[k]
         nodes.append(q)
         here, s = q, t
     if not nodes:
@@ -207,11 +266,22 @@ class TetherCandidate:
         return self.geometric_ok and self.n_nodes <= n_available
 
 
-def check_chain(p_GL: ArrayLike, p_GN: ArrayLike, region: Region, sensing_range: float) -> str:
+def check_chain(
+    p_GL: ArrayLike,
+    p_GN: ArrayLike,
+    region: Region,
+    sensing_range: float,
+    *,
+    clearance: float = 0.0,
+) -> str:
     """Check the chain condition of IV.A.1.ii on planned nodes; return the problem or ``""``.
 
     Every node must lie outside the obstacles and be in range and sight of its predecessor,
-    the first of the connectivity point.
+    the first of the connectivity point, with every link keeping ``clearance`` [mm] from the
+    obstacles (:func:`links_clear`; the links to a connectivity point or to the last node,
+    the centroid, that stands within the clearance itself need only be in sight). The
+    problem names the link: ``"link 3 (node 2 -> node 3) passes within the 10 mm clearance
+    of an obstacle"``.
     """
     nodes = np.asarray(p_GN, dtype=float).reshape(-1, 2)
     prev = np.vstack([np.asarray(p_GL, dtype=float).reshape(1, 2), nodes[:-1]])
@@ -224,6 +294,20 @@ def check_chain(p_GL: ArrayLike, p_GN: ArrayLike, region: Region, sensing_range:
     blind = ~region.line_of_sight(prev, nodes)
     if blind.any():
         return f"node {int(np.argmax(blind)) + 1} is out of sight of its predecessor"
+    if clearance > 0.0:
+        # Links to a connectivity point or centroid that stands within the clearance itself
+        # need only be in sight (as the shortest path's links to it).
+        relaxed = np.zeros(len(nodes), dtype=bool)
+        relaxed[0] |= bool(within_clearance(prev[:1], region, clearance)[0])
+        relaxed[-1] |= bool(within_clearance(nodes[-1:], region, clearance)[0])
+        close = ~links_clear(prev, nodes, region, clearance, relaxed=relaxed)
+        if close.any():
+            k = int(np.argmax(close)) + 1
+            start = "the connectivity point" if k == 1 else f"node {k - 1}"
+            return (
+                f"link {k} ({start} -> node {k}) passes within the {clearance:g} mm "
+                f"clearance of an obstacle"
+            )
     return ""
 
 
@@ -248,7 +332,8 @@ def form_tether(
     path_function : callable
         Shortest obstacle-free path oracle (visibility graph or RRT*).
     region : Region
-        The known obstacles, against which the chain condition is checked.
+        The known obstacles, against which the chain condition is checked, every link
+        keeping ``params.clearance`` from them.
     params : PlannerParams
     delta : float
         ``delta(L)`` of eq. (10).
@@ -269,11 +354,12 @@ def form_tether(
         )
     n = n_tether_nodes(length, params.sensing_range, params.safety_factor)
     p_GN = place_nodes(path, params.spacing, n)
-    problem = check_chain(a, p_GN, region, params.sensing_range)
+    clearance = params.clearance
+    problem = check_chain(a, p_GN, region, params.sensing_range, clearance=clearance)
     if problem and len(path) > 2:
         # A bent path: eq. (11)'s nodes cut the corners; honour them with a node each.
-        p_GN = place_nodes_around_corners(path, params.spacing, region)
-        problem = check_chain(a, p_GN, region, params.sensing_range)
+        p_GN = place_nodes_around_corners(path, params.spacing, region, clearance=clearance)
+        problem = check_chain(a, p_GN, region, params.sensing_range, clearance=clearance)
     return TetherCandidate(
         connectivity_point,
         a,
