@@ -45,12 +45,15 @@ def run_open_loop(
     motion: MotionModel,
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     initial_belief: Belief | None = None,
+    world: World | None = None,
 ) -> RunLog:
     """Open-loop swarm motion: one turn-then-straight command per robot per configuration.
 
     Each command goes from the robot's dead-reckoned belief to its desired position in
-    ``C_i``; nothing is ever sensed. A ``"initial"`` checkpoint (``e_m_hat`` None) follows
-    every configuration.
+    ``C_i``; nothing is ever sensed. With the known ``world`` a robot whose straight leg
+    would pass too close to a known obstacle drives the shortest route instead (leg by leg,
+    :func:`~tetherswarm.control.stages.move_round`), on dead reckoning alone. A
+    ``"initial"`` checkpoint (``e_m_hat`` None) follows every configuration.
     """
     configs = tuple(configurations)
     roster = io.roster
@@ -60,7 +63,7 @@ def run_open_loop(
         else Belief.exact(initial_poses(configs[0], roster))
     )
     log = RunLog("open-loop")
-    team = Team(io, belief, motion, SensingModel(), ControllerParams(), log, None, on_checkpoint)
+    team = Team(io, belief, motion, SensingModel(), ControllerParams(), log, world, on_checkpoint)
     robots = roster.robots
     for i in range(1, len(configs)):
         p_GR_des = configs[i].p_GR

@@ -24,6 +24,12 @@ class ControllerParams:
         correction against the stationary team). ``False``: purely open-loop placement.
     max_sensor_corrections : int
         Corrective steps of sensors that lost their predecessor, per stage.
+    routing : bool
+        Route every move along the shortest path through the known obstacles where the
+        straight leg would pass too close (:mod:`~tetherswarm.control.routing`). ``False``:
+        the paper's straight legs only.
+    body_radius : float
+        Radius of a member's body [mm] that routes keep from obstacles (0: points).
     """
 
     max_error: float = 1.0
@@ -31,3 +37,5 @@ class ControllerParams:
     localizer: LocalizerParams = field(default_factory=LocalizerParams)
     sensor_feedback: bool = True
     max_sensor_corrections: int = 3
+    routing: bool = True
+    body_radius: float = 0.0

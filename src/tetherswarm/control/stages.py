@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from tetherswarm.control.log import Checkpoint, ConfigurationLog, Event, PlacementRecord, RunLog
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.control.routing import MAX_LEGS, Router
 from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.metrics import estimated_motion_error
@@ -122,6 +123,24 @@ class Team:
     #: and swarm-motion re-planning is invoked"); set by the controller when it has a
     #: re-planner to consult, empty otherwise (the placement then carries on).
     halt_on: frozenset[str] = frozenset()
+    #: Routes every move through the obstacles the team knows (:mod:`.routing`); None: the
+    #: straight legs of the paper. Default: a router as ``params`` say.
+    router: Router | None = None
+
+    def __post_init__(self) -> None:
+        if self.router is None and self.params.routing:
+            self.router = Router(self.params.body_radius)
+
+    def next_waypoints(
+        self, members: NDArray[np.int64], p_goal: FloatArray
+    ) -> tuple[FloatArray, NDArray[np.bool_]]:
+        """Where each member drives next toward its goal (:meth:`Router.next_waypoints`)."""
+        if self.router is None:
+            return np.asarray(p_goal, dtype=float), np.zeros(len(members), dtype=bool)
+        return self.router.next_waypoints(
+            self.world, self.revealed, self.belief.p_GM[members], p_goal,
+            self.belief.cov[members],
+        )  # fmt: skip
 
     @property
     def halted(self) -> bool:
@@ -242,7 +261,7 @@ def move_round(
     spacing: float = np.inf,
     max_step: float = np.inf,
 ) -> Executed | None:
-    """One simultaneous ``execute``: every member in ``goals`` moves toward its goal.
+    """Move every member in ``goals`` toward its goal: one ``execute``, or one per routed leg.
 
     Each command goes from the member's belief to its goal, shortened to ``max_step`` [mm].
     Members listed in ``predecessor`` (member -> its chain predecessor) whose move takes them
@@ -251,21 +270,64 @@ def move_round(
     predecessor reaches the planned one (from their goal to where the predecessor will be),
     or the node ``spacing`` if that is larger, capped at ``GUARD_CAP_FRACTION z_max``. No
     guard against a predecessor the member does not read now (the guard would fire at once).
+
+    A member whose straight leg would pass closer to a known obstacle than its clearance
+    drives the shortest route instead (:mod:`~tetherswarm.control.routing`): leg by leg, each
+    to the route's next waypoint and re-planned from its belief there, in further
+    ``execute`` calls, until it reaches its goal, is stopped (contact, guard) or has used
+    :data:`~tetherswarm.control.routing.MAX_LEGS` legs; legs short of the goal are not
+    guarded. Members whose straight leg is clear get exactly the straight command. The
+    reports of all the calls are returned as one :class:`Executed` (per member its last leg).
     """
     if not goals:
         return None
+    pending = {int(m): np.asarray(g, dtype=float) for m, g in goals.items()}
+    reports: list[Executed] = []
+    for _ in range(MAX_LEGS):
+        executed, routed = _move_leg(team, pending, predecessor=predecessor, tags=tags,
+                                     spacing=spacing, max_step=max_step)  # fmt: skip
+        if executed is None:
+            break
+        reports.append(executed)
+        stopped = executed.guarded | executed.contact
+        if len(executed.failed):
+            stopped = stopped | executed.failed
+        go_on = set(executed.members[~stopped].tolist()) & routed
+        pending = {m: g for m, g in pending.items() if m in go_on}
+        if not pending:
+            break
+    return _merge_reports(reports)
+
+
+def _move_leg(
+    team: Team,
+    goals: Mapping[int, FloatArray],
+    *,
+    predecessor: Mapping[int, int],
+    tags: Tags,
+    spacing: float,
+    max_step: float,
+) -> tuple[Executed | None, set[int]]:
+    """One ``execute`` toward the goals or their routes' next waypoints.
+
+    Returns the report and the members that drove to a waypoint short of their goal (and
+    were not cut short by ``max_step``).
+    """
     members = np.array(sorted(goals), dtype=np.int64)
     p_goal = np.array([goals[int(m)] for m in members], dtype=float).reshape(-1, 2)
+    p_goal, via = team.next_waypoints(members, p_goal)
     X = team.belief.X_GM
     delta = p_goal - X[members, :2]
     length = np.hypot(delta[:, 0], delta[:, 1])
-    scale = np.where(length > max_step, max_step / np.maximum(length, MIN_MOVE), 1.0)
+    cut = length > max_step
+    scale = np.where(cut, max_step / np.maximum(length, MIN_MOVE), 1.0)
     p_goal = X[members, :2] + scale[:, None] * delta
     turn, distance = command_to(X[members], p_goal)
     keep = distance > MIN_MOVE
     members, turn, distance, p_goal = members[keep], turn[keep], distance[keep], p_goal[keep]
+    via, cut = via[keep], cut[keep]
     if len(members) == 0:
-        return None
+        return None, set()
     cap = GUARD_CAP_FRACTION * team.sensing.sensing_range
     pairs = sensed_pairs(team.fresh[1] if team.fresh is not None else None)
     end_of = {int(m): p_goal[k] for k, m in enumerate(members)}
@@ -273,7 +335,9 @@ def move_round(
     guard_distance = np.full(len(members), np.inf)
     for k, m in enumerate(members.tolist()):
         pred = predecessor.get(m)
-        if pred is None or (pairs is not None and (min(m, pred), max(m, pred)) not in pairs):
+        if via[k] or pred is None or (
+            pairs is not None and (min(m, pred), max(m, pred)) not in pairs
+        ):
             continue
         p_pred_start = X[pred, :2]
         p_pred_end = end_of.get(pred, p_pred_start)
@@ -293,7 +357,39 @@ def move_round(
         connectivity_point=tags.connectivity_point,
         chain=tags.chain,
     )
-    return team.execute(commands)
+    executed = team.execute(commands)
+    return executed, {int(m) for m in members[via & ~cut]}
+
+
+def _merge_reports(reports: Sequence[Executed]) -> Executed | None:
+    """One report of several ``execute`` calls: per member its last leg, flags or-ed."""
+    if not reports:
+        return None
+    if len(reports) == 1:
+        return reports[0]
+    order: list[int] = []
+    last: dict[int, tuple[float, float]] = {}
+    flags: dict[int, list[bool]] = {}
+    for ex in reports:
+        failed = ex.failed if len(ex.failed) else np.zeros(len(ex.members), dtype=bool)
+        for k, m in enumerate(ex.members.tolist()):
+            if m not in last:
+                order.append(m)
+                flags[m] = [False, False, False]
+            last[m] = (float(ex.turn[k]), float(ex.distance[k]))
+            f = flags[m]
+            f[0] |= bool(ex.guarded[k])
+            f[1] |= bool(ex.contact[k])
+            f[2] |= bool(failed[k])
+    return Executed(
+        members=np.array(order, dtype=np.int64),
+        turn=np.array([last[m][0] for m in order]),
+        distance=np.array([last[m][1] for m in order]),
+        guarded=np.array([flags[m][0] for m in order], dtype=bool),
+        contact=np.array([flags[m][1] for m in order], dtype=bool),
+        revealed=tuple(v for ex in reports for v in ex.revealed),
+        failed=np.array([flags[m][2] for m in order], dtype=bool),
+    )
 
 
 def face_goals(team: Team, goals: Mapping[int, FloatArray], *, tags: Tags) -> bool:
@@ -307,6 +403,7 @@ def face_goals(team: Team, goals: Mapping[int, FloatArray], *, tags: Tags) -> bo
         return False
     members = np.array(sorted(goals), dtype=np.int64)
     p_goal = np.array([goals[int(m)] for m in members], dtype=float).reshape(-1, 2)
+    p_goal, _ = team.next_waypoints(members, p_goal)  # face the route's first leg
     p = team.belief.p_GM
     turn, distance = command_to(team.belief.X_GM[members], p_goal)
     big = (distance > MIN_MOVE) & (np.abs(turn) > PRE_TURN_MIN)

@@ -475,7 +475,8 @@ def run_scenario(
             aborted = exc
             log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
     elif strategy == "open-loop":
-        log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint)
+        log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint,
+                            world=setup.world.known())  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
                          sensing=setup.sensing, planner=setup.planner, params=controller,

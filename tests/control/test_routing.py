@@ -1,0 +1,106 @@
+"""Routed motion: moves go around known obstacles; clear straight legs stay exactly as before."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from shapely.geometry import LineString, Polygon
+
+from tetherswarm.control.log import RunLog
+from tetherswarm.control.params import ControllerParams
+from tetherswarm.control.stages import Tags, Team, move_round
+from tetherswarm.estimation.belief import Belief
+from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+from tetherswarm.experiments.single_run import run_scenario
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
+from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
+from tetherswarm.models.sensing import SensingModel
+from tetherswarm.simulation import SimulatedSwarm
+from tetherswarm.world import Obstacle, World
+
+BOX = np.array([[150.0, -75.0], [300.0, -75.0], [300.0, 75.0], [150.0, 75.0]])
+
+
+class Recorder:
+    """A SwarmIO in front of the simulator that keeps every command."""
+
+    def __init__(self, sim: SimulatedSwarm) -> None:
+        self.sim = sim
+        self.commands: list[Commands] = []
+
+    @property
+    def roster(self) -> Roster:
+        return self.sim.roster
+
+    def execute(self, commands: Commands) -> Executed:
+        self.commands.append(commands)
+        return self.sim.execute(commands)
+
+    def sense(self) -> Measurements:
+        return self.sim.sense()
+
+
+def _team(
+    world: World, X0: np.ndarray, *, routing: bool = True, body_radius: float = 0.0
+) -> tuple[Team, Recorder]:
+    roster = Roster(len(X0) - 1, 0)
+    motion = MotionModel(MotionNoise.noiseless())
+    sim = SimulatedSwarm(world, roster, X0, motion=motion, sensing=SensingModel(),
+                         rng=np.random.default_rng(0))  # fmt: skip
+    io = Recorder(sim)
+    params = ControllerParams(routing=routing, body_radius=body_radius)
+    team = Team(io, Belief.exact(X0), motion, SensingModel(), params, RunLog("test"),
+                world.known())  # fmt: skip
+    return team, io
+
+
+def test_a_move_blocked_by_a_known_box_goes_around_it_and_arrives() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    X0 = np.zeros((2, 3))
+    X0[1] = [0.0, 10.0, 0.0]
+    team, io = _team(world, X0, body_radius=10.0)
+    goal = np.array([450.0, 0.0])
+    executed = move_round(team, {1: goal}, predecessor={}, tags=Tags("initial", 1))
+    assert executed is not None and not executed.contact.any()
+    assert len(io.commands) >= 3  # two corners of the box, then the goal
+    np.testing.assert_allclose(io.sim.truth_X_GM()[1, :2], goal, atol=1e-6)
+    # Every leg the member drove kept its body radius from the box (independent geometry).
+    box = Polygon(BOX)
+    track = [X0[1, :2]]
+    X = X0[1].copy()
+    for c in io.commands:
+        X[2] += c.turn[0]
+        X[:2] += c.distance[0] * np.array([np.cos(X[2]), np.sin(X[2])])
+        track.append(X[:2].copy())
+    assert box.distance(LineString(track)) >= 10.0 - 1e-6
+
+
+def test_a_clear_straight_leg_is_exactly_the_straight_command() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    X0 = np.zeros((3, 3))
+    X0[1] = [0.0, 200.0, 0.3]
+    X0[2] = [0.0, -200.0, -0.2]
+    goals = {1: np.array([450.0, 220.0]), 2: np.array([400.0, -260.0])}
+    team, io = _team(world, X0)
+    move_round(team, goals, predecessor={}, tags=Tags("initial", 1))
+    assert len(io.commands) == 1
+    turn, distance = command_to(X0[[1, 2]], np.array([goals[1], goals[2]]))
+    assert np.array_equal(io.commands[0].turn, turn)
+    assert np.array_equal(io.commands[0].distance, distance)
+
+
+@pytest.mark.parametrize(("name", "seed"), [("table1", 3), ("fig8", 1),
+                                            ("fig11", 2)])  # fmt: skip
+def test_scenarios_with_clear_straight_legs_give_identical_runs(name: str, seed: int) -> None:
+    setup = load_scenario(builtin_scenario_path(name)).setup()
+    straight = dataclasses.replace(
+        setup, controller=dataclasses.replace(setup.controller, routing=False)
+    )
+    for strategy in ("tether", "open-loop"):
+        a = run_scenario(setup, strategy=strategy, seed=seed).to_dict()
+        b = run_scenario(straight, strategy=strategy, seed=seed).to_dict()
+        a.pop("timings")
+        b.pop("timings")
+        assert a == b
