@@ -6,10 +6,11 @@ import dataclasses
 
 import numpy as np
 import pytest
-from shapely.geometry import LineString, Polygon
+from shapely.geometry import LineString, Point, Polygon
 
 from tetherswarm.control.log import RunLog
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.control.routing import BACK_OFF_MARGIN, MAX_CLEARANCE, Router
 from tetherswarm.control.stages import Tags, Team, move_round
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
@@ -65,7 +66,8 @@ def test_a_move_blocked_by_a_known_box_goes_around_it_and_arrives() -> None:
     executed = move_round(team, {1: goal}, predecessor={}, tags=Tags("initial", 1))
     assert executed is not None and not executed.contact.any()
     assert len(io.commands) >= 3  # two corners of the box, then the goal
-    np.testing.assert_allclose(io.sim.truth_X_GM()[1, :2], goal, atol=1e-6)
+    # (re-localized at the corners: arrives within the localization error)
+    np.testing.assert_allclose(io.sim.truth_X_GM()[1, :2], goal, atol=2.0)
     # Every leg the member drove kept its body radius from the box (independent geometry).
     box = Polygon(BOX)
     track = [X0[1, :2]]
@@ -104,3 +106,37 @@ def test_scenarios_with_clear_straight_legs_give_identical_runs(name: str, seed:
         a.pop("timings")
         b.pop("timings")
         assert a == b
+
+
+def _cov(sigma: float) -> np.ndarray:
+    return np.diag([sigma**2, sigma**2, 0.0])[None]
+
+
+@pytest.mark.parametrize("start", [[148.0, 0.0], [152.0, 0.0]], ids=["against", "inside"])
+def test_a_member_against_or_believed_inside_an_obstacle_backs_off_first(start: list) -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    router = Router()
+    p_start = np.array([start])
+    goal = np.array([[450.0, 0.0]])  # behind the box: the straight leg runs into it
+    p_next, routed = router.next_waypoints(world, [], p_start, goal, _cov(2.5))
+    c = float(router.clearance(_cov(2.5), [np.hypot(*(goal - p_start)[0])])[0])
+    assert routed.tolist() == [True]
+    box = Polygon(BOX)
+    assert box.distance(Point(p_next[0])) == pytest.approx(c + BACK_OFF_MARGIN)
+    assert p_next[0, 0] < 150.0  # straight out through the near face, not across the box
+
+
+def test_a_member_against_an_obstacle_may_leave_it_straight() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    p_next, routed = Router().next_waypoints(
+        world, [], np.array([[148.0, 0.0]]), np.array([[-200.0, 30.0]]), _cov(2.5)
+    )
+    assert routed.tolist() == [False]
+    assert p_next.tolist() == [[-200.0, 30.0]]
+
+
+def test_the_clearance_grows_with_uncertainty_and_leg_length() -> None:
+    router = Router(body_radius=3.0, sigma_turn0=np.deg2rad(3.4), k_drift=np.deg2rad(34) / 1000)
+    c = router.clearance(np.vstack([_cov(0.0), _cov(4.0), _cov(0.0)]), [0.0, 0.0, 200.0])
+    assert c[0] == 5.0  # the body, rounded up to 5 mm
+    assert c[0] < c[1] and c[0] < c[2] <= MAX_CLEARANCE

@@ -63,7 +63,8 @@ def run_open_loop(
         else Belief.exact(initial_poses(configs[0], roster))
     )
     log = RunLog("open-loop")
-    team = Team(io, belief, motion, SensingModel(), ControllerParams(), log, world, on_checkpoint)
+    team = Team(io, belief, motion, SensingModel(), ControllerParams(), log, world, on_checkpoint,
+                face_waypoints=False)  # fmt: skip
     robots = roster.robots
     for i in range(1, len(configs)):
         p_GR_des = configs[i].p_GR

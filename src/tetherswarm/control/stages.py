@@ -126,10 +126,15 @@ class Team:
     #: Routes every move through the obstacles the team knows (:mod:`.routing`); None: the
     #: straight legs of the paper. Default: a router as ``params`` say.
     router: Router | None = None
+    #: At each waypoint of a routed move, members that must turn more than
+    #: :data:`PRE_TURN_MIN` turn first and are re-localized (:func:`face_goals`) before the
+    #: next leg; False for a team that never senses (open loop: dead reckoning only).
+    face_waypoints: bool = True
 
     def __post_init__(self) -> None:
         if self.router is None and self.params.routing:
-            self.router = Router(self.params.body_radius)
+            noise = self.motion.noise
+            self.router = Router(self.params.body_radius, noise.sigma_turn0, noise.k_drift)
 
     def next_waypoints(
         self, members: NDArray[np.int64], p_goal: FloatArray
@@ -276,8 +281,10 @@ def move_round(
     to the route's next waypoint and re-planned from its belief there, in further
     ``execute`` calls, until it reaches its goal, is stopped (contact, guard) or has used
     :data:`~tetherswarm.control.routing.MAX_LEGS` legs; legs short of the goal are not
-    guarded. Members whose straight leg is clear get exactly the straight command. The
-    reports of all the calls are returned as one :class:`Executed` (per member its last leg).
+    guarded. At a waypoint, members facing a large turn turn first and are re-localized
+    (``team.face_waypoints``, :func:`face_goals`). Members whose straight leg is clear get
+    exactly the straight command. The reports of all the calls are returned as one
+    :class:`Executed` (per member its last leg).
     """
     if not goals:
         return None
@@ -296,6 +303,8 @@ def move_round(
         pending = {m: g for m, g in pending.items() if m in go_on}
         if not pending:
             break
+        if team.face_waypoints and team.world is not None:
+            face_goals(team, pending, tags=tags)
     return _merge_reports(reports)
 
 
