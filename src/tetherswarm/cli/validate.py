@@ -102,7 +102,39 @@ def _summary_rows(s: Scenario) -> list[tuple[str, str]]:
             f"events: {events}; sensor failure rate {_g(s.faults.sensor_failure_rate)}",
         ),
     ]
+    transfers = _transfers(s)
+    if transfers is not None:
+        rows.insert(rows.index(("path", path_text)) + 1, ("transfers", transfers))
     return rows
+
+
+def _transfers(s: Scenario) -> str | None:
+    """Per transfer C_{i-1} -> C_i, the centroid's routed length against the straight one.
+
+    Routed: the shortest path around the known obstacles with the planner's clearance (what
+    routed motion drives where the straight leg is blocked). None without known obstacles or
+    with a random path.
+    """
+    if s.path.configurations is None or not any(o.known for o in s.world.obstacles):
+        return None
+    from tetherswarm.geometry.shortest_path import VisibilityGraph
+
+    world = s.world.build()
+    graph = VisibilityGraph(
+        world.region(known_only=True), clearance=s.planner.clearance, bounds=world.bounds
+    )
+    c = np.array([cs.centroid for cs in s.path.configurations], dtype=float)
+    parts = []
+    for i in range(1, len(c)):
+        straight = float(np.hypot(*(c[i] - c[i - 1])))
+        _, routed = graph.path(c[i - 1], c[i])
+        if not np.isfinite(routed):
+            parts.append(f"C{i - 1}→C{i}: {straight:.0f} mm straight, no route")
+        elif routed > straight + 0.5:
+            parts.append(f"C{i - 1}→C{i}: {straight:.0f} mm straight, {routed:.0f} mm routed")
+    if not parts:
+        return f"all {len(c) - 1} straight (centroid legs clear of the known obstacles)"
+    return "; ".join(parts) + "; the others straight"
 
 
 def _print_summary(s: Scenario) -> None:
