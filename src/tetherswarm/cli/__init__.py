@@ -109,15 +109,17 @@ def fail(message: str) -> typer.Exit:
 
 
 #: Commands that take long enough to announce themselves before the (seconds of) imports.
-LONG_COMMANDS = ("run", "demo", "plot", "experiment")
+LONG_COMMANDS = ("run", "demo", "plot")
 
 
 def _announce(argv: list[str]) -> None:
-    """Print ``COMMAND: starting`` on stderr at once for a long command (not --quiet/--json)."""
+    """Print ``COMMAND: starting`` on stderr at once for a long command.
+
+    Not with --quiet, --json, --no-progress or --help: those ask for no progress output.
+    """
     words = [a for a in argv if not a.startswith("-")]
-    if words and words[0] in LONG_COMMANDS and not {"--quiet", "-q", "--json", "--help"} & set(
-        argv
-    ):
+    quiet = {"--quiet", "-q", "--json", "--no-progress", "--help"}
+    if words and words[0] in LONG_COMMANDS and not quiet & set(argv):
         print(f"{words[0]}: starting", file=sys.stderr, flush=True)
 
 

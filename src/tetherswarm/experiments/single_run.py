@@ -14,13 +14,15 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from tetherswarm import registry
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
+from tetherswarm.control.inchworm import InchwormParams, run_inchworm
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
 from tetherswarm.errors import RunAborted
@@ -30,10 +32,12 @@ from tetherswarm.estimation.metrics import (
     motion_error,
     motion_performance,
 )
+from tetherswarm.experiments.injectors import SwitchFailure
+from tetherswarm.interface.ground_truth import Backend
 from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
-from tetherswarm.simulation import ConnectivitySample, SimulatedSwarm
+from tetherswarm.simulation import ConnectivitySample
 from tetherswarm.world import World
 
 if TYPE_CHECKING:
@@ -41,8 +45,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-STRATEGIES = ("tether", "open-loop", "static")
-BACKENDS = ("sim", "irsim")
+STRATEGIES = ("tether", "open-loop", "static", "inchworm")
 
 
 @dataclass(frozen=True, eq=False)
@@ -156,7 +159,7 @@ class RunResult:
     Parameters
     ----------
     scenario : str
-    strategy : {"tether", "open-loop", "static"}
+    strategy : {"tether", "open-loop", "static", "inchworm"}
     seed : int or None
         Seed the simulator's stream came from (None: the caller gave a generator).
     estimator : str or None
@@ -260,7 +263,7 @@ class _FaultInjector:
 
     def __init__(
         self,
-        sim: SimulatedSwarm,
+        sim: Backend,
         scheduled: Mapping[int, list[int]],
         rate: float,
         rng: np.random.Generator,
@@ -362,6 +365,7 @@ def run_scenario(
     plan: Plan | None = None,
     replanning: bool = True,
     replan_params: ReplanParams | None = None,
+    inchworm: InchwormParams | None = None,
     progress: Callable[[str, int], None] | None = None,
 ) -> RunResult:
     """Run one strategy on ``setup`` and score it against the truth.
@@ -369,15 +373,17 @@ def run_scenario(
     Parameters
     ----------
     setup : Setup
-    strategy : {"tether", "open-loop", "static"}
-    estimator : {"paper", "joint"}, optional
-        Overrides the set-up's localization method.
+    strategy : {"tether", "open-loop", "static", "inchworm"}
+    estimator : str, optional
+        A registered estimator (:mod:`tetherswarm.registry`): overrides the set-up's
+        localization method.
     seed : int, optional
         Seed of the simulator's noise when ``rng`` is not given (default: the scenario seed).
     rng : numpy.random.Generator, optional
         The trial's stream (Monte Carlo runners pass spawned children).
-    backend : {"sim", "irsim"}
-        Our simulator or IR-SIM (``tetherswarm.adapters.irsim``, imported lazily).
+    backend : str
+        A registered backend: ``"sim"`` (ours) or ``"irsim"`` (``tetherswarm.adapters.irsim``,
+        imported lazily by the registry).
     record_frames : bool
         Keep the true poses at every motion sample (animations).
     plan : Plan, optional
@@ -387,13 +393,17 @@ def run_scenario(
         on revealed obstacles, lost sensors and failed connectivity switches (tether
         strategy). False: the events are only recorded (the baseline of the ``faults`` study).
     replan_params : ReplanParams, optional
+    inchworm : InchwormParams, optional
+        Settings of the ``"inchworm"`` strategy (default: the set-up's ``controller.inchworm``);
+        it runs with the robots only (no mobile sensors) and never uses the home base or
+        landmarks.
     progress : callable, optional
         Called as ``progress(stage, configuration)``: ``("planning", 0)`` before planning,
         then with the stage and configuration of every command sent to the robots.
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
     random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
-    ``switch_failure`` through :class:`~tetherswarm.experiments.faults.SwitchFailure`.
+    ``switch_failure`` through :class:`~tetherswarm.experiments.injectors.SwitchFailure`.
 
     Raises
     ------
@@ -407,15 +417,14 @@ def run_scenario(
     """
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy: must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: must be one of {', '.join(BACKENDS)}, got {backend!r}")
-    if estimator is not None and estimator not in ("paper", "joint"):
-        raise ValueError(f"estimator: must be 'paper' or 'joint', got {estimator!r}")
+    if backend not in registry.names("backend"):
+        raise ValueError(registry.must_be("backend", "backend", backend))
+    if estimator is not None and estimator not in registry.names("estimator"):
+        raise ValueError(registry.must_be("estimator", "estimator", estimator))
     t_start = time.perf_counter()
     controller = setup.controller
     if estimator is not None:
-        method: Literal["paper", "joint"] = "joint" if estimator == "joint" else "paper"
-        controller = replace(controller, localizer=replace(controller.localizer, method=method))
+        controller = replace(controller, localizer=replace(controller.localizer, method=estimator))
     if rng is None:
         seed = setup.seed if seed is None else seed
         rng = np.random.default_rng(seed)
@@ -433,16 +442,13 @@ def run_scenario(
     if strategy == "static":
         n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
         roster = Roster(setup.roster.n_robots, n_drops)
+    elif strategy == "inchworm":
+        roster = Roster(setup.roster.n_robots, 0)
     X0 = initial_poses(configurations[0], roster)
-    sim: Any
-    if backend == "irsim":
-        from tetherswarm.adapters.irsim import IrSimSwarm
-
-        sim = IrSimSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
-                         rng=sim_rng, record_frames=record_frames)  # fmt: skip
-    else:
-        sim = SimulatedSwarm(setup.world, roster, X0, motion=setup.motion, sensing=setup.sensing,
-                             rng=sim_rng, record_frames=record_frames)  # fmt: skip
+    swarm_class = registry.make("backend", backend)  # adapters are imported only here, lazily
+    sim: Backend = swarm_class(setup.world, roster, X0, motion=setup.motion,
+                               sensing=setup.sensing, rng=sim_rng,
+                               record_frames=record_frames)  # fmt: skip
     io: SwarmIO = sim
     injector: _FaultInjector | None = None
     scheduled: dict[int, list[int]] = {}
@@ -455,8 +461,6 @@ def run_scenario(
         io = injector
     slips: list[Any] = []
     if strategy == "tether" and plan is not None:
-        from tetherswarm.experiments.faults import SwitchFailure
-
         for ev in setup.events:
             k = int(ev.member[1:]) - 1
             if ev.kind == "switch_failure" and 0 <= k < roster.n_sensors:
@@ -514,6 +518,11 @@ def run_scenario(
     elif strategy == "open-loop":
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint,
                             world=setup.world.known())  # fmt: skip
+    elif strategy == "inchworm":
+        log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
+                           sensing=setup.sensing, params=controller,
+                           inchworm=inchworm if inchworm is not None else setup.inchworm,
+                           on_checkpoint=on_checkpoint)  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
                          sensing=setup.sensing, planner=setup.planner, params=controller,
