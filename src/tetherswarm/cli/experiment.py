@@ -8,7 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
-from tetherswarm.cli import app
+from tetherswarm.cli import app, fail
 from tetherswarm.cli.checks import (
     MAX_RUNS,
     MAX_SEED,
@@ -49,7 +49,8 @@ def _print_table(summary: dict[str, Any]) -> None:
     console.print(table)
     if "table1" in summary:
         _print_table1(console, summary["table1"])
-    for key in ("delta_overrides", "tip_error_slope_per_node", "connected_fraction"):
+    for key in ("delta_overrides", "tip_error_slope_per_node", "connected_fraction",
+                "generalization"):
         if key in summary:
             console.print(f"{key}: {json.dumps(summary[key])}")
 
@@ -69,7 +70,7 @@ def _print_table1(console: Any, rows: dict[str, Any]) -> None:
         return "-" if v is None else f"{v:.3f}"
 
     for name, r in rows.items():
-        p = r["paper"]
+        p = r.get("paper") or {"mean": None, "std": None, "ci99": None}  # inchworm: none
         connected = r.get("tether_connected_fraction")
         table.add_row(
             name, num(r["mean"]), num(r["std"]), ci(r["ci99"]), str(r["n"]), num(p["mean"]),
@@ -133,8 +134,24 @@ def experiment(
             help="Re-run trial K alone (no store written) and print its rows.",
         ),
     ] = None,
+    export_world: Annotated[
+        int | None,
+        typer.Option(
+            help="Write generated world K of the study (generalization) as a scenario file "
+            "into OUT and stop."
+        ),
+    ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print summary.json on stdout instead of the table (no progress)."
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print nothing but warnings and errors.")
+    ] = False,
     dry_run: Annotated[
         bool,
         typer.Option(
@@ -187,6 +204,14 @@ def experiment(
         run_calibration(options, jobs=jobs, cluster=cluster, out=out_dir, progress=progress)
         return
     study = get_study(name)
+    if export_world is not None:
+        import importlib
+
+        exporter = getattr(importlib.import_module(study.module), "export_world", None)
+        if exporter is None:
+            raise fail(f"--export-world: the {study.name} study has no generated worlds")
+        typer.echo(f"world {export_world}: {exporter(options, export_world, out_dir)}")
+        return
     store_path = out_dir / f"{study.name}.sqlite" if store is None else store
     prepared = study.prepare(options)  # the scenario is checked before anything is opened
     finished = Store.check(store_path, write=replay is None)
@@ -220,7 +245,12 @@ def experiment(
                 raise typer.Exit(code=1)
         return
     result = run_study(
-        study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
+        study.name,
+        options,
+        store=store_path,
+        jobs=jobs,
+        cluster=cluster,
+        progress=progress and not (as_json or quiet),
     )
     if result.store_code != result.code and result.skipped:
         typer.echo(
@@ -228,16 +258,22 @@ def experiment(
             f"{result.code}; its {result.skipped} earlier trials were not recomputed",
             err=True,
         )
-    _print_table(result.summary)
+    if not (as_json or quiet):
+        _print_table(result.summary)
     path = write_summary(result.summary, out_dir)
-    typer.echo(
+    report = (
         f"{result.computed} trials computed, {result.skipped} resumed from {result.store} "
         f"({result.executor}, code {result.code}, {result.seconds:.1f} s"
         + (f", {result.rate:.2f} trials/s" if result.computed else "")
         + f"); summary: {path}"
     )
+    if not quiet:
+        typer.echo(report, err=as_json)  # with --json, stdout holds the summary only
     if plot:
         from tetherswarm.plotting.studies import plot_summary
 
         png = plot_summary(result.summary, out_dir / f"{study.name}.png")
-        typer.echo(f"figure: {png}")
+        if not quiet:
+            typer.echo(f"figure: {png}", err=as_json)
+    if as_json:
+        typer.echo(path.read_text(), nl=False)

@@ -35,6 +35,7 @@ class Strategy(StrEnum):
     tether = "tether"
     open_loop = "open-loop"
     static = "static"
+    inchworm = "inchworm"
 
 
 class Estimator(StrEnum):
@@ -129,7 +130,7 @@ def default_out(
     >>> default_out("fig11", "tether", "paper", "sim", 11, [])
     PosixPath('tetherswarm-run/fig11-tether-paper-sim-seed11')
     >>> default_out("fig11", "open-loop", None, "sim", 2, ["sensors.n_sensors=6"]).name
-    'fig11-open-loop-sim-seed2-set1c9d2f'
+    'fig11-open-loop-sim-seed2-set76a157'
     """
     import hashlib
 

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from tetherswarm import registry
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.statistics import CONFIDENCE, METHODS, metric_interval, metric_range
 from tetherswarm.experiments.store import Row, Store, StoredRow, clean_value
@@ -323,8 +324,7 @@ def get_study(name: str, module: str | None = None) -> Study:
     ``tetherswarm.experiments.<name>`` (dashes as underscores), which registers it on import:
     a study added in its own module needs no other edit to be runnable by name.
     """
-    registry = importlib.import_module("tetherswarm.experiments.studies").STUDIES
-    if name not in registry:
+    if name not in registry.names("study"):
         candidate = module or f"tetherswarm.experiments.{name.replace('-', '_')}"
         try:
             found = importlib.util.find_spec(candidate) is not None
@@ -333,15 +333,16 @@ def get_study(name: str, module: str | None = None) -> Study:
         if found:
             importlib.import_module(candidate)
     try:
-        return registry[name]
+        study: Study = registry.make("study", name)
     except KeyError:
         for module_name in BUILTIN_STUDY_MODULES:  # list the studies of every built-in module
             importlib.import_module(module_name)
-        known = ", ".join(sorted(registry))
+        known = ", ".join(registry.names("study"))
         raise TetherswarmError(
             f"unknown experiment {name!r}; known: {known}, and calibrate (the motion-noise "
             "calibration)"
         ) from None
+    return study
 
 
 def run_trial(

@@ -23,6 +23,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
+from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario.build import (
@@ -43,6 +44,7 @@ _SENSING = SensingModel()
 _CONTROLLER = ControllerParams()
 _LOCALIZER = LocalizerParams()
 _PLANNER = PlannerParams()
+_INCHWORM = InchwormParams()
 
 
 # --------------------------------------------------------------------------------------------
@@ -261,12 +263,35 @@ class NoiseSpec(_Spec):
     sensing: SensingSpec = Field(default_factory=SensingSpec)
 
 
+class InchwormSpec(_Spec):
+    """``controller.inchworm`` (:class:`~tetherswarm.control.inchworm.InchwormParams`)."""
+
+    selection: Literal["optimal", "alternate"] = _INCHWORM.selection
+    anchor_fraction: Annotated[Finite, Field(gt=0.0, lt=1.0)] = _INCHWORM.anchor_fraction
+    anchor_count: Annotated[Int, Field(ge=1, le=1_000_000)] | None = _INCHWORM.anchor_count
+    max_step: Annotated[Finite, Field(gt=0.0)] = _INCHWORM.max_step
+    reach: Annotated[Finite, Field(gt=0.0, le=1.0)] = _INCHWORM.reach
+    max_phases: Annotated[Int, Field(ge=1, le=100_000)] = _INCHWORM.max_phases
+    max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _INCHWORM.max_corrections
+    cycle: Bool = _INCHWORM.cycle
+    face_first: Bool = _INCHWORM.face_first
+
+    def build(self) -> InchwormParams:
+        """Build the :class:`InchwormParams`."""
+        return InchwormParams(
+            selection=self.selection, anchor_fraction=self.anchor_fraction,
+            anchor_count=self.anchor_count, max_step=self.max_step, reach=self.reach,
+            max_phases=self.max_phases, max_corrections=self.max_corrections,
+            cycle=self.cycle, face_first=self.face_first,
+        )  # fmt: skip
+
+
 class ControllerSpec(_Spec):
     """``controller`` (:class:`~tetherswarm.control.params.ControllerParams`)."""
 
     max_error: Annotated[Finite, Field(ge=0.0)] = _CONTROLLER.max_error
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _CONTROLLER.max_corrections
-    estimator: Literal["paper", "joint"] = _LOCALIZER.method
+    estimator: Literal["paper", "joint"] = _LOCALIZER.method  # type: ignore[assignment]
     robust: Bool = _LOCALIZER.robust
     sensor_feedback: Bool = _CONTROLLER.sensor_feedback
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
@@ -275,6 +300,7 @@ class ControllerSpec(_Spec):
     huber_threshold: Annotated[Finite, Field(gt=0.0)] = _LOCALIZER.huber_threshold
     prior_floor: Annotated[Finite, Field(ge=0.0)] = _LOCALIZER.prior_floor
     max_iterations: Annotated[Int, Field(ge=1, le=100_000)] = _LOCALIZER.max_iterations
+    inchworm: InchwormSpec = Field(default_factory=InchwormSpec)
 
     def build(self) -> ControllerParams:
         """Build the :class:`ControllerParams` with its :class:`LocalizerParams`."""
@@ -301,7 +327,7 @@ class PlannerSpec(_Spec):
     clearance: Annotated[Finite, Field(ge=0.0)] = _PLANNER.clearance
     path_method: Literal["visibility", "rrtstar"] = _PLANNER.path_method
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = _PLANNER.connectivity_search
-    allocation: Literal["exact", "ga"] = _PLANNER.allocation
+    allocation: Literal["exact", "stagewise", "optimal", "optimal-full", "ga"] = _PLANNER.allocation
     delta_overrides: dict[Str, Annotated[Finite, Field(gt=0.0)]] = Field(default_factory=dict)
     seed: Annotated[Int, Field(ge=0)] | None = None
 
@@ -407,6 +433,7 @@ class Scenario(_Spec):
             controller=self.controller.build(),
             events=tuple(FaultEvent(e.kind, e.configuration, e.member) for e in self.events),
             faults=FaultRates(self.faults.sensor_failure_rate),
+            inchworm=self.controller.inchworm.build(),
         )
 
 
