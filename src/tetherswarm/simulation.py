@@ -61,8 +61,320 @@ class SimulationLog:
         return float(np.mean(flags)) if flags else None
 
 
+class TeamTruth:
+    """The truth-keeping core every backend holds: true poses, liveness, sensing, the log.
+
+    A backend (:class:`SimulatedSwarm`, the IR-SIM adapter) owns one and moves the members
+    itself, writing the true poses into :attr:`X`; this core generates the measurements
+    that exist, evaluates the chain condition, fires guards, records the log and decides
+    which obstacles become perceived, all from those poses.
+
+    Parameters
+    ----------
+    world : World
+        The true world, unknown obstacles included.
+    roster : Roster
+    X_GM : (n_members, 3) array_like
+        True initial poses; row 0 (the home base) must be ``[0, 0, 0]``.
+    sensing : SensingModel
+    rng : numpy.random.Generator
+        Spawns three independent streams: :attr:`motion_rng` (for the backend's motion),
+        sensing and guard readings.
+    samples_per_command, guard_step, record_frames
+        As in :class:`SimulatedSwarm`.
+    """
+
+    def __init__(
+        self,
+        world: World,
+        roster: Roster,
+        X_GM: FloatArray,
+        *,
+        sensing: SensingModel,
+        rng: np.random.Generator,
+        samples_per_command: int = 10,
+        guard_step: float = 2.0,
+        record_frames: bool = False,
+    ) -> None:
+        X = np.array(X_GM, dtype=float)
+        if X.shape != (roster.n_members, 3):
+            raise ValueError(f"X_GM: expected shape {(roster.n_members, 3)}, got {X.shape}")
+        if not np.allclose(X[HOME], 0.0):
+            raise ValueError("X_GM[0]: the home-base sensor must be at the origin of G")
+        self.world = world
+        self.roster = roster
+        self.X = X
+        self.alive = np.ones(roster.n_members, dtype=bool)
+        self.sensing = sensing
+        self.motion_rng, self._sense_rng, self._guard_rng = rng.spawn(3)
+        self.region: Region = world.region(known_only=False)
+        self.obstacle_regions = [Region([o.vertices]) for o in world.obstacles]
+        self.revealed: set[int] = {k for k, o in enumerate(world.obstacles) if o.known}
+        self.samples = int(samples_per_command)
+        self.guard_step = float(guard_step)
+        self.record_frames = record_frames
+        self.log = SimulationLog()
+        if record_frames:
+            self.log.frames.append(("start", 0, X.copy()))
+
+    def reveal(self, obstacles: set[int]) -> tuple[FloatArray, ...]:
+        """Mark ``obstacles`` perceived; return the vertices of those not perceived before."""
+        new = sorted(obstacles - self.revealed)
+        self.revealed |= set(new)
+        return tuple(np.asarray(self.world.obstacles[j].vertices, float) for j in new)
+
+    def sense(self) -> Measurements:
+        """Every reading that exists now (in range, in sight, not dropped); see :class:`SwarmIO`."""
+        s = self.sensing
+        alive = np.flatnonzero(self.alive)
+        P = self.X[alive, :2]
+        tree = cKDTree(P)
+        pairs = tree.query_pairs(s.sensing_range, output_type="ndarray")
+        if len(pairs):
+            vis = self.region.line_of_sight(P[pairs[:, 0]], P[pairs[:, 1]])
+            pairs = pairs[vis]
+        obs = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])] if len(pairs) else np.zeros(0, int)
+        tgt = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])] if len(pairs) else np.zeros(0, int)
+        if s.dropout > 0.0 and len(obs):
+            keep = self._sense_rng.random(len(obs)) >= s.dropout
+            obs, tgt = obs[keep], tgt[keep]
+        d, b = s.sample(self.X[obs], self.X[tgt, :2], rng=self._sense_rng)
+        lo, li = [], []
+        for j, lm in enumerate(self.world.landmarks):
+            near = np.asarray(tree.query_ball_point(lm.p_GL, s.sensing_range), dtype=int)
+            if len(near):
+                vis = self.region.line_of_sight(P[near], np.broadcast_to(lm.p_GL, (len(near), 2)))
+                near = near[vis]
+            lo.append(alive[near])
+            li.append(np.full(len(near), j))
+        lm_obs = np.concatenate(lo) if lo else np.zeros(0, int)
+        lm_idx = np.concatenate(li) if li else np.zeros(0, int)
+        if s.dropout > 0.0 and len(lm_obs):
+            keep = self._sense_rng.random(len(lm_obs)) >= s.dropout
+            lm_obs, lm_idx = lm_obs[keep], lm_idx[keep]
+        scale = (
+            np.array([lm.variance_scale for lm in self.world.landmarks])[lm_idx]
+            if len(lm_idx)
+            else np.ones(0)
+        )
+        p_L = self.world.p_GL[lm_idx] if len(lm_idx) else np.zeros((0, 2))
+        ld, lb = s.sample(self.X[lm_obs], p_L, rng=self._sense_rng, variance_scale=scale)
+        return Measurements.from_arrays(obs, tgt, d, b, lm_obs, lm_idx, ld, lb)
+
+    # --- faults ----------------------------------------------------------------------------
+    def fail_member(self, member: int) -> None:
+        """Make a member stop responding: it neither moves, senses, nor is sensed."""
+        if member == HOME:
+            raise ValueError("the home-base sensor cannot fail")
+        self.alive[member] = False
+
+    def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
+        """Move a member's true position by ``delta (2,)`` [mm] without it knowing.
+
+        Fault injection for the experiment layer (a wheel slip, a push: see
+        :class:`tetherswarm.experiments.injectors.SwitchFailure`); its odometry reports nothing.
+
+        Raises
+        ------
+        ValueError
+            For the home base, or if the new position lies inside an obstacle.
+        """
+        if member == HOME:
+            raise ValueError("the home-base sensor cannot be displaced")
+        p = self.X[member, :2] + np.asarray(delta, dtype=float).reshape(2)
+        if self.region.contains_interior(p[None])[0]:
+            raise ValueError(f"displace_member: {p.tolist()} lies inside an obstacle")
+        self.X[member, :2] = p
+
+    # --- truth (experiment layer only) ------------------------------------------------------
+    def truth_X_GM(self) -> FloatArray:
+        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
+        return self.X.copy()
+
+    def truth_alive(self) -> NDArray[np.bool_]:
+        """Which members still respond."""
+        return self.alive.copy()
+
+    def chain_holds(
+        self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
+    ) -> bool:
+        """Check the chain condition of IV.A.1.ii at the current (or given) true poses.
+
+        The first node is in range and sight of the connectivity point; every other node is in
+        range and sight of the connectivity point or of a node before it; every robot is in
+        range and sight of a node or of a robot so connected.
+        """
+        X = self.X if X_GM is None else X_GM
+        if not chain:
+            return False
+        r = self.sensing.sensing_range
+        if connectivity_point == HOME_BASE_ID:
+            p_L = X[HOME, :2]
+        else:
+            p_L = self.world.p_GL[self.world.landmark_index(connectivity_point)]
+        nodes = np.array([c for c in chain if self.alive[c]], dtype=int)
+        if len(nodes) != len(chain):
+            return False
+        P = X[nodes, :2]
+        # Links to the connectivity point: in range, then in sight.
+        ok = np.hypot(*(P - p_L).T) <= r
+        if ok.any() and not self.region.is_empty:
+            idx = np.flatnonzero(ok)
+            ok[idx] = self.region.line_of_sight(np.broadcast_to(p_L, (len(idx), 2)), P[idx])
+        if not ok[0]:
+            return False
+        if not ok.all():
+            # Every other node needs a link to an earlier node. Checked in node order, the
+            # first node that has none ends the check, so all earlier nodes are linked: a
+            # node passes iff it has a link to any earlier node.
+            delta = P[:, None, :] - P[None, :, :]
+            near = np.hypot(delta[..., 0], delta[..., 1]) <= r  # near[i, j]: P[i] - P[j]
+            i, j = np.nonzero(np.triu(near, 1) & ~ok[None, :])  # i < j, j not linked yet
+            if len(i) and not self.region.is_empty:
+                vis = self.region.line_of_sight(P[i], P[j])
+                i, j = i[vis], j[vis]
+            ok[j] = True
+            if not ok.all():
+                return False
+        robots = self.roster.robots[self.alive[self.roster.robots]]
+        return self._reachable(P, X[robots, :2])
+
+    # --- internals ------------------------------------------------------------------------
+    def _reachable(self, P_src: FloatArray, P_dst: FloatArray) -> bool:
+        """Whether every point of ``P_dst`` is linked to ``P_src`` through ``P_dst``.
+
+        Breadth-first from the sources. Each round links the points not reached yet to the
+        points reached in the previous round, testing sight first only to their few nearest
+        such points and to the others only if all of those are blocked, so a dense swarm
+        costs a few sight tests per robot rather than one per pair. Exact.
+        """
+        if len(P_dst) == 0:
+            return True
+        r = self.sensing.sensing_range
+        if len(P_src) + len(P_dst) <= self._DENSE_REACH:
+            return self._reachable_dense(np.asarray(P_src, dtype=float), P_dst, r)
+        few = 4
+        reached = np.zeros(len(P_dst), dtype=bool)
+        frontier = np.asarray(P_src, dtype=float)
+        while len(frontier) and not reached.all():
+            open_idx = np.flatnonzero(~reached)
+            tree = cKDTree(frontier)
+            k = min(few, len(frontier))
+            dist, near = tree.query(P_dst[open_idx], k=[*range(1, k + 1)], distance_upper_bound=r)
+            cand = np.isfinite(dist)
+            rows, cols = np.nonzero(cand)
+            vis = np.zeros(cand.shape, dtype=bool)
+            vis[rows, cols] = self.region.line_of_sight(
+                frontier[near[rows, cols]], P_dst[open_idx[rows]]
+            )
+            new = np.asarray(vis.any(axis=1), dtype=bool)
+            # Points whose few nearest candidates are all blocked but may have more in range.
+            more = ~new & cand[:, -1] & (len(frontier) > k)
+            if more.any():
+                rest = open_idx[more]
+                pairs = tree.sparse_distance_matrix(cKDTree(P_dst[rest]), r, output_type="ndarray")
+                if len(pairs):
+                    ok = self.region.line_of_sight(frontier[pairs["i"]], P_dst[rest[pairs["j"]]])
+                    new[np.flatnonzero(more)[np.unique(pairs["j"][ok])]] = True
+            if not new.any():
+                break
+            reached[open_idx[new]] = True
+            frontier = P_dst[open_idx[new]]
+        return bool(reached.all())
+
+    #: Teams up to this size (nodes + robots) are searched over all pairs in one go.
+    _DENSE_REACH = 64
+
+    def _reachable_dense(self, P_src: FloatArray, P_dst: FloatArray, r: float) -> bool:
+        """:meth:`_reachable` for small teams: the pairs in range at once, sight per round."""
+        d_sd = P_src[:, None, :] - P_dst[None, :, :]
+        d_dd = P_dst[:, None, :] - P_dst[None, :, :]
+        near_sd = np.hypot(d_sd[..., 0], d_sd[..., 1]) <= r
+        near_dd = np.hypot(d_dd[..., 0], d_dd[..., 1]) <= r
+        sight = not self.region.is_empty
+        reached = np.zeros(len(P_dst), dtype=bool)
+        frontier, near = P_src, near_sd
+        while True:
+            f, u = np.nonzero(near & ~reached[None, :])
+            if sight and len(f):
+                vis = self.region.line_of_sight(frontier[f], P_dst[u])
+                u = u[vis]
+            new = np.unique(u)
+            if len(new) == 0:
+                break
+            reached[new] = True
+            if reached.all():
+                break
+            frontier, near = P_dst[new], near_dd[new]
+        return bool(reached.all())
+
+    def guards_fired(self, commands: Commands, active: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Which of the ``active`` commanded members' guards fire at the current poses."""
+        fired = np.zeros(len(active), dtype=bool)
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            return fired
+        who = commands.members[idx]
+        ref = commands.guard_member[idx]  # type: ignore[index]
+        thr = commands.guard_distance[idx]  # type: ignore[index]
+        p_who, p_ref = self.X[who, :2], self.X[ref, :2]
+        delta = p_who - p_ref
+        d_true = np.hypot(delta[:, 0], delta[:, 1])
+        # The same draws (and values) as sensing.sample(X[who], X[ref]) would give.
+        d_meas = self.sensing.sample_distance(d_true, rng=self._guard_rng)
+        seen = (d_true <= self.sensing.sensing_range) & self.alive[ref]
+        if not self.region.is_empty:
+            seen &= self.region.line_of_sight(p_who, p_ref)
+        fired[idx] = (d_meas >= thr) | ~seen
+        return fired
+
+    def record_sample(self, commands: Commands) -> None:
+        """Log the chain condition (and, if recording, the frame) at this instant of a move."""
+        if commands.connectivity_point is not None and commands.chain:
+            ok = self.chain_holds(commands.chain, commands.connectivity_point)
+            self.log.connectivity.append(
+                ConnectivitySample(
+                    commands.stage, commands.configuration, commands.connectivity_point, ok
+                )
+            )
+        if self.record_frames:
+            self.log.frames.append((commands.stage, commands.configuration, self.X.copy()))
+
+    def obstacles_hit(self, a: FloatArray, b: FloatArray) -> set[int]:
+        """Return the obstacles that block the segment from ``a`` to ``b``."""
+        return {
+            j
+            for j, reg in enumerate(self.obstacle_regions)
+            if not reg.line_of_sight(a[None], b[None])[0]
+        }
+
+    def links_cut(self, commands: Commands) -> set[int]:
+        """Unknown obstacles that cut a tether link within range (they become perceived)."""
+        if not commands.chain or commands.connectivity_point is None:
+            return set()
+        unknown = [j for j, o in enumerate(self.world.obstacles) if j not in self.revealed]
+        if not unknown:
+            return set()
+        cp = commands.connectivity_point
+        p_L = (
+            self.X[HOME, :2]
+            if cp == HOME_BASE_ID
+            else self.world.p_GL[self.world.landmark_index(cp)]
+        )
+        pts = np.vstack([p_L, self.X[list(commands.chain), :2]])
+        a, b = pts[:-1], pts[1:]
+        near = np.hypot(*(b - a).T) <= 1.5 * self.sensing.sensing_range
+        a, b = a[near], b[near]
+        if len(a) == 0:
+            return set()
+        return {j for j in unknown if not self.obstacle_regions[j].line_of_sight(a, b).all()}
+
+
 class SimulatedSwarm:
     """A simulated swarm-sensor team in a world.
+
+    Moves the members with :class:`~tetherswarm.models.motion.MotionModel` and delegates
+    the truth (poses, sensing, chain condition, log, faults) to a :class:`TeamTruth`.
 
     Parameters
     ----------
@@ -98,33 +410,27 @@ class SimulatedSwarm:
         guard_step: float = 2.0,
         record_frames: bool = False,
     ) -> None:
-        X = np.array(X_GM, dtype=float)
-        if X.shape != (roster.n_members, 3):
-            raise ValueError(f"X_GM: expected shape {(roster.n_members, 3)}, got {X.shape}")
-        if not np.allclose(X[HOME], 0.0):
-            raise ValueError("X_GM[0]: the home-base sensor must be at the origin of G")
-        self._world = world
-        self._roster = roster
-        self._X = X
-        self._alive = np.ones(roster.n_members, dtype=bool)
+        self._truth = TeamTruth(
+            world,
+            roster,
+            X_GM,
+            sensing=sensing,
+            rng=rng,
+            samples_per_command=samples_per_command,
+            guard_step=guard_step,
+            record_frames=record_frames,
+        )
         self.motion = motion
         self.sensing = sensing
-        self._motion_rng, self._sense_rng, self._guard_rng = rng.spawn(3)
-        self._region: Region = world.region(known_only=False)
-        self._obstacle_regions = [Region([o.vertices]) for o in world.obstacles]
-        self._revealed: set[int] = {k for k, o in enumerate(world.obstacles) if o.known}
-        self._samples = int(samples_per_command)
-        self._guard_step = float(guard_step)
-        self._record = record_frames
-        self.log = SimulationLog()
-        if record_frames:
-            self.log.frames.append(("start", 0, X.copy()))
+        self.log = self._truth.log
+        self._X = self._truth.X  # the core's arrays, moved in place
+        self._alive = self._truth.alive
 
     # --- SwarmIO -------------------------------------------------------------------------
     @property
     def roster(self) -> Roster:
         """Member numbering."""
-        return self._roster
+        return self._truth.roster
 
     def execute(self, commands: Commands) -> Executed:
         """Execute ``commands`` simultaneously with motion noise; see :class:`SwarmIO`."""
@@ -135,7 +441,7 @@ class SimulatedSwarm:
         failed = ~self._alive[m]
         turn = np.where(failed, 0.0, commands.turn)
         target = np.where(failed, 0.0, commands.distance)
-        z = self.motion.draw(k, rng=self._motion_rng)
+        z = self.motion.draw(k, rng=self._truth.motion_rng)
         # A failed member does not move at all (not even by the turn noise of a zero turn).
         z[failed] = 0.0
         X0 = self._X[m].copy()
@@ -147,16 +453,20 @@ class SimulatedSwarm:
         guarded = commands.guard_member >= 0  # type: ignore[operator]
         guarded &= ~failed
         max_d = float(target.max(initial=0.0))
-        n_steps = self._samples
+        n_steps = self._truth.samples
         if guarded.any() and max_d > 0.0:
-            n_steps = max(n_steps, int(np.ceil(max_d / self._guard_step / (1 - TURN_FRACTION))))
-        sample_every = max(1, n_steps // self._samples)
+            n_steps = max(
+                n_steps, int(np.ceil(max_d / self._truth.guard_step / (1 - TURN_FRACTION)))
+            )
+        sample_every = max(1, n_steps // self._truth.samples)
         odometer = np.zeros(k)
         stopped = np.zeros(k, dtype=bool)
         fired = np.zeros(k, dtype=bool)
         at = self.motion.trajectory(X0, turn, z)
         any_guard = bool(guarded.any())
-        record = self._record or (commands.connectivity_point is not None and commands.chain)
+        record = self._truth.record_frames or (
+            commands.connectivity_point is not None and commands.chain
+        )
         for step in range(1, n_steps + 1):
             tau = step / n_steps
             turn_progress = min(tau / TURN_FRACTION, 1.0)
@@ -167,11 +477,11 @@ class SimulatedSwarm:
             if any_guard:
                 active = guarded & ~stopped
                 if active.any():
-                    newly = self._guards_fired(commands, active)
+                    newly = self._truth.guards_fired(commands, active)
                     fired |= newly
                     stopped |= newly
             if record and (step % sample_every == 0 or step == n_steps):
-                self._record_sample(commands)
+                self._truth.record_sample(commands)
         executed_distance = np.where(stopped, odometer, np.minimum(target, limit))
         # Contact only if the member reached the obstacle; a guard that fired while it stood
         # there did not stop it. Only obstacles actually touched are perceived.
@@ -184,10 +494,8 @@ class SimulatedSwarm:
                 commands.stage, commands.configuration, int(m[j]), tuple(sorted(touched[j]))
             )
             self.log.contacts.append(stop)
-        revealed_idx |= self._links_cut(commands)
-        new = sorted(revealed_idx - self._revealed)
-        self._revealed |= set(new)
-        revealed = tuple(np.asarray(self._world.obstacles[j].vertices, float) for j in new)
+        revealed_idx |= self._truth.links_cut(commands)
+        revealed = self._truth.reveal(revealed_idx)
         return Executed(
             members=m.copy(),
             turn=turn,
@@ -200,117 +508,30 @@ class SimulatedSwarm:
 
     def sense(self) -> Measurements:
         """Every reading that exists now (in range, in sight, not dropped); see :class:`SwarmIO`."""
-        s = self.sensing
-        alive = np.flatnonzero(self._alive)
-        P = self._X[alive, :2]
-        tree = cKDTree(P)
-        pairs = tree.query_pairs(s.sensing_range, output_type="ndarray")
-        if len(pairs):
-            vis = self._region.line_of_sight(P[pairs[:, 0]], P[pairs[:, 1]])
-            pairs = pairs[vis]
-        obs = alive[np.concatenate([pairs[:, 0], pairs[:, 1]])] if len(pairs) else np.zeros(0, int)
-        tgt = alive[np.concatenate([pairs[:, 1], pairs[:, 0]])] if len(pairs) else np.zeros(0, int)
-        if s.dropout > 0.0 and len(obs):
-            keep = self._sense_rng.random(len(obs)) >= s.dropout
-            obs, tgt = obs[keep], tgt[keep]
-        d, b = s.sample(self._X[obs], self._X[tgt, :2], rng=self._sense_rng)
-        lo, li = [], []
-        for j, lm in enumerate(self._world.landmarks):
-            near = np.asarray(tree.query_ball_point(lm.p_GL, s.sensing_range), dtype=int)
-            if len(near):
-                vis = self._region.line_of_sight(P[near], np.broadcast_to(lm.p_GL, (len(near), 2)))
-                near = near[vis]
-            lo.append(alive[near])
-            li.append(np.full(len(near), j))
-        lm_obs = np.concatenate(lo) if lo else np.zeros(0, int)
-        lm_idx = np.concatenate(li) if li else np.zeros(0, int)
-        if s.dropout > 0.0 and len(lm_obs):
-            keep = self._sense_rng.random(len(lm_obs)) >= s.dropout
-            lm_obs, lm_idx = lm_obs[keep], lm_idx[keep]
-        scale = np.array([lm.variance_scale for lm in self._world.landmarks])[lm_idx] if len(
-            lm_idx
-        ) else np.ones(0)
-        p_L = self._world.p_GL[lm_idx] if len(lm_idx) else np.zeros((0, 2))
-        ld, lb = s.sample(self._X[lm_obs], p_L, rng=self._sense_rng, variance_scale=scale)
-        return Measurements.from_arrays(obs, tgt, d, b, lm_obs, lm_idx, ld, lb)
+        return self._truth.sense()
 
-    # --- faults ----------------------------------------------------------------------------
+    # --- faults and truth (experiment layer only): see :class:`TeamTruth` ---------------------
     def fail_member(self, member: int) -> None:
         """Make a member stop responding: it neither moves, senses, nor is sensed."""
-        if member == HOME:
-            raise ValueError("the home-base sensor cannot fail")
-        self._alive[member] = False
+        self._truth.fail_member(member)
 
     def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
-        """Move a member's true position by ``delta (2,)`` [mm] without it knowing.
+        """Move a member's true position by ``delta (2,)`` [mm] without it knowing."""
+        self._truth.displace_member(member, delta)
 
-        Fault injection for the experiment layer (a wheel slip, a push: see
-        :class:`tetherswarm.experiments.injectors.SwitchFailure`); its odometry reports nothing.
-
-        Raises
-        ------
-        ValueError
-            For the home base, or if the new position lies inside an obstacle.
-        """
-        if member == HOME:
-            raise ValueError("the home-base sensor cannot be displaced")
-        p = self._X[member, :2] + np.asarray(delta, dtype=float).reshape(2)
-        if self._region.contains_interior(p[None])[0]:
-            raise ValueError(f"displace_member: {p.tolist()} lies inside an obstacle")
-        self._X[member, :2] = p
-
-    # --- truth (experiment layer only) ------------------------------------------------------
     def truth_X_GM(self) -> FloatArray:
         """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
-        return self._X.copy()
+        return self._truth.truth_X_GM()
 
     def truth_alive(self) -> NDArray[np.bool_]:
         """Which members still respond."""
-        return self._alive.copy()
+        return self._truth.truth_alive()
 
     def chain_holds(
         self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
     ) -> bool:
-        """Check the chain condition of IV.A.1.ii at the current (or given) true poses.
-
-        The first node is in range and sight of the connectivity point; every other node is in
-        range and sight of the connectivity point or of a node before it; every robot is in
-        range and sight of a node or of a robot so connected.
-        """
-        X = self._X if X_GM is None else X_GM
-        if not chain:
-            return False
-        r = self.sensing.sensing_range
-        if connectivity_point == HOME_BASE_ID:
-            p_L = X[HOME, :2]
-        else:
-            p_L = self._world.p_GL[self._world.landmark_index(connectivity_point)]
-        nodes = np.array([c for c in chain if self._alive[c]], dtype=int)
-        if len(nodes) != len(chain):
-            return False
-        P = X[nodes, :2]
-        # Links to the connectivity point: in range, then in sight.
-        ok = np.hypot(*(P - p_L).T) <= r
-        if ok.any() and not self._region.is_empty:
-            idx = np.flatnonzero(ok)
-            ok[idx] = self._region.line_of_sight(np.broadcast_to(p_L, (len(idx), 2)), P[idx])
-        if not ok[0]:
-            return False
-        if not ok.all():
-            # Every other node needs a link to an earlier node. Checked in node order, the
-            # first node that has none ends the check, so all earlier nodes are linked: a
-            # node passes iff it has a link to any earlier node.
-            delta = P[:, None, :] - P[None, :, :]
-            near = np.hypot(delta[..., 0], delta[..., 1]) <= r  # near[i, j]: P[i] - P[j]
-            i, j = np.nonzero(np.triu(near, 1) & ~ok[None, :])  # i < j, j not linked yet
-            if len(i) and not self._region.is_empty:
-                vis = self._region.line_of_sight(P[i], P[j])
-                i, j = i[vis], j[vis]
-            ok[j] = True
-            if not ok.all():
-                return False
-        robots = self._roster.robots[self._alive[self._roster.robots]]
-        return self._reachable(P, X[robots, :2])
+        """Check the chain condition of IV.A.1.ii at the current (or given) true poses."""
+        return self._truth.chain_holds(chain, connectivity_point, X_GM)
 
     # --- internals ------------------------------------------------------------------------
     #: Pieces of the polyline that stands in for a member's arc in the contact test.
@@ -330,13 +551,13 @@ class SimulatedSwarm:
         limit = target.astype(float).copy()
         contact = np.zeros(k, dtype=bool)
         touched: list[set[int]] = [set() for _ in range(k)]
-        if self._region.is_empty or k == 0:
+        if self._truth.region.is_empty or k == 0:
             return limit, contact, touched
         u = np.linspace(0.0, 1.0, self._ARC_PIECES + 1)
         path = np.stack([self.motion.realise(X0, turn, f * target, z)[:, :2] for f in u])
         a = path[:-1].reshape(-1, 2)
         b = path[1:].reshape(-1, 2)
-        frac = self._region.segment_blocked_fraction(a, b).reshape(self._ARC_PIECES, k)
+        frac = self._truth.region.segment_blocked_fraction(a, b).reshape(self._ARC_PIECES, k)
         blocked = frac < 1.0
         contact = np.asarray(blocked.any(axis=0), dtype=bool)
         for j in np.flatnonzero(contact):
@@ -347,7 +568,7 @@ class SimulatedSwarm:
             # Guard against a sliver of the arc beyond the chord (grazing contact).
             for _ in range(20):
                 p = self.motion.realise(X0[j : j + 1], turn[j : j + 1], [lim], z[j : j + 1])
-                if lim == 0.0 or not self._region.contains_interior(p[:, :2])[0]:
+                if lim == 0.0 or not self._truth.region.contains_interior(p[:, :2])[0]:
                     break
                 lim = max(lim - 1.0, 0.0)
             limit[j] = lim
@@ -355,134 +576,8 @@ class SimulatedSwarm:
             probe = pa + min(f_hit + 1e-6, 1.0) * (pb - pa)
             hit = {
                 i
-                for i, reg in enumerate(self._obstacle_regions)
+                for i, reg in enumerate(self._truth.obstacle_regions)
                 if reg.contains_interior(probe[None])[0]
             }
-            touched[j] = hit or self._obstacles_hit(pa, pb)
+            touched[j] = hit or self._truth.obstacles_hit(pa, pb)
         return limit, contact, touched
-
-    def _reachable(self, P_src: FloatArray, P_dst: FloatArray) -> bool:
-        """Whether every point of ``P_dst`` is linked to ``P_src`` through ``P_dst``.
-
-        Breadth-first from the sources. Each round links the points not reached yet to the
-        points reached in the previous round, testing sight first only to their few nearest
-        such points and to the others only if all of those are blocked, so a dense swarm
-        costs a few sight tests per robot rather than one per pair. Exact.
-        """
-        if len(P_dst) == 0:
-            return True
-        r = self.sensing.sensing_range
-        if len(P_src) + len(P_dst) <= self._DENSE_REACH:
-            return self._reachable_dense(np.asarray(P_src, dtype=float), P_dst, r)
-        few = 4
-        reached = np.zeros(len(P_dst), dtype=bool)
-        frontier = np.asarray(P_src, dtype=float)
-        while len(frontier) and not reached.all():
-            open_idx = np.flatnonzero(~reached)
-            tree = cKDTree(frontier)
-            k = min(few, len(frontier))
-            dist, near = tree.query(P_dst[open_idx], k=[*range(1, k + 1)], distance_upper_bound=r)
-            cand = np.isfinite(dist)
-            rows, cols = np.nonzero(cand)
-            vis = np.zeros(cand.shape, dtype=bool)
-            vis[rows, cols] = self._region.line_of_sight(
-                frontier[near[rows, cols]], P_dst[open_idx[rows]]
-            )
-            new = np.asarray(vis.any(axis=1), dtype=bool)
-            # Points whose few nearest candidates are all blocked but may have more in range.
-            more = ~new & cand[:, -1] & (len(frontier) > k)
-            if more.any():
-                rest = open_idx[more]
-                pairs = tree.sparse_distance_matrix(cKDTree(P_dst[rest]), r, output_type="ndarray")
-                if len(pairs):
-                    ok = self._region.line_of_sight(frontier[pairs["i"]], P_dst[rest[pairs["j"]]])
-                    new[np.flatnonzero(more)[np.unique(pairs["j"][ok])]] = True
-            if not new.any():
-                break
-            reached[open_idx[new]] = True
-            frontier = P_dst[open_idx[new]]
-        return bool(reached.all())
-
-    #: Teams up to this size (nodes + robots) are searched over all pairs in one go.
-    _DENSE_REACH = 64
-
-    def _reachable_dense(self, P_src: FloatArray, P_dst: FloatArray, r: float) -> bool:
-        """:meth:`_reachable` for small teams: the pairs in range at once, sight per round."""
-        d_sd = P_src[:, None, :] - P_dst[None, :, :]
-        d_dd = P_dst[:, None, :] - P_dst[None, :, :]
-        near_sd = np.hypot(d_sd[..., 0], d_sd[..., 1]) <= r
-        near_dd = np.hypot(d_dd[..., 0], d_dd[..., 1]) <= r
-        sight = not self._region.is_empty
-        reached = np.zeros(len(P_dst), dtype=bool)
-        frontier, near = P_src, near_sd
-        while True:
-            f, u = np.nonzero(near & ~reached[None, :])
-            if sight and len(f):
-                vis = self._region.line_of_sight(frontier[f], P_dst[u])
-                u = u[vis]
-            new = np.unique(u)
-            if len(new) == 0:
-                break
-            reached[new] = True
-            if reached.all():
-                break
-            frontier, near = P_dst[new], near_dd[new]
-        return bool(reached.all())
-
-    def _guards_fired(self, commands: Commands, active: NDArray[np.bool_]) -> NDArray[np.bool_]:
-        fired = np.zeros(len(active), dtype=bool)
-        idx = np.flatnonzero(active)
-        if len(idx) == 0:
-            return fired
-        who = commands.members[idx]
-        ref = commands.guard_member[idx]  # type: ignore[index]
-        thr = commands.guard_distance[idx]  # type: ignore[index]
-        p_who, p_ref = self._X[who, :2], self._X[ref, :2]
-        delta = p_who - p_ref
-        d_true = np.hypot(delta[:, 0], delta[:, 1])
-        # The same draws (and values) as sensing.sample(X[who], X[ref]) would give.
-        d_meas = self.sensing.sample_distance(d_true, rng=self._guard_rng)
-        seen = (d_true <= self.sensing.sensing_range) & self._alive[ref]
-        if not self._region.is_empty:
-            seen &= self._region.line_of_sight(p_who, p_ref)
-        fired[idx] = (d_meas >= thr) | ~seen
-        return fired
-
-    def _record_sample(self, commands: Commands) -> None:
-        if commands.connectivity_point is not None and commands.chain:
-            ok = self.chain_holds(commands.chain, commands.connectivity_point)
-            self.log.connectivity.append(
-                ConnectivitySample(
-                    commands.stage, commands.configuration, commands.connectivity_point, ok
-                )
-            )
-        if self._record:
-            self.log.frames.append((commands.stage, commands.configuration, self._X.copy()))
-
-    def _obstacles_hit(self, a: FloatArray, b: FloatArray) -> set[int]:
-        return {
-            j
-            for j, reg in enumerate(self._obstacle_regions)
-            if not reg.line_of_sight(a[None], b[None])[0]
-        }
-
-    def _links_cut(self, commands: Commands) -> set[int]:
-        """Unknown obstacles that cut a tether link within range (they become perceived)."""
-        if not commands.chain or commands.connectivity_point is None:
-            return set()
-        unknown = [j for j, o in enumerate(self._world.obstacles) if j not in self._revealed]
-        if not unknown:
-            return set()
-        cp = commands.connectivity_point
-        p_L = (
-            self._X[HOME, :2]
-            if cp == HOME_BASE_ID
-            else self._world.p_GL[self._world.landmark_index(cp)]
-        )
-        pts = np.vstack([p_L, self._X[list(commands.chain), :2]])
-        a, b = pts[:-1], pts[1:]
-        near = np.hypot(*(b - a).T) <= 1.5 * self.sensing.sensing_range
-        a, b = a[near], b[near]
-        if len(a) == 0:
-            return set()
-        return {j for j in unknown if not self._obstacle_regions[j].line_of_sight(a, b).all()}

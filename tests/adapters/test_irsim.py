@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import inspect
 import subprocess
 import sys
 import textwrap
@@ -18,6 +17,7 @@ from tetherswarm.adapters.irsim import (
     irsim_noise_alpha,
 )
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.ground_truth import Backend, GroundTruth
 from tetherswarm.interface.swarm_io import Commands, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -52,12 +52,22 @@ def irsim_poses(swarm: IrSimSwarm) -> np.ndarray:
 # --- interface ----------------------------------------------------------------------------------
 
 
-def test_is_a_swarmio_with_the_simulators_constructor_and_surface():
-    swarm = make_swarm(wall_world(), Roster(2, 1), np.zeros((4, 3)))
-    assert isinstance(swarm, SwarmIO)
-    assert inspect.signature(IrSimSwarm.__init__) == inspect.signature(SimulatedSwarm.__init__)
-    public = {n for n in dir(SimulatedSwarm) if not n.startswith("_")}
-    assert public <= set(dir(swarm))
+def test_both_backends_implement_swarmio_and_ground_truth_by_composition():
+    world, roster = wall_world(), Roster(2, 1)
+    swarm = make_swarm(world, roster, np.zeros((4, 3)))
+    sim = SimulatedSwarm(
+        world, roster, np.zeros((4, 3)), motion=NOISELESS, sensing=SensingModel(),
+        rng=np.random.default_rng(0),
+    )  # fmt: skip
+    for backend in (swarm, sim):
+        assert isinstance(backend, SwarmIO)
+        assert isinstance(backend, GroundTruth)
+        assert isinstance(backend, Backend)
+    # Shared by composition: neither backend is a subclass of the other.
+    assert not issubclass(IrSimSwarm, SimulatedSwarm)
+    assert not issubclass(SimulatedSwarm, IrSimSwarm)
+    # The truth side answers from the backend's own poses.
+    np.testing.assert_array_equal(swarm.truth_X_GM(), irsim_poses(swarm))
     assert swarm.roster == Roster(2, 1)
     with pytest.raises(ValueError, match="home-base sensor"):
         swarm.execute(Commands([0], [0.0], [10.0]))

@@ -20,7 +20,8 @@ an IR-SIM environment (PyPI ``ir-sim``, the ``irsim`` extra) built from our
   collision flag (disc against polygon), after which the member is put back where it was
   before the step and stopped;
 - measurements, the chain condition and the log are those of
-  :class:`~tetherswarm.simulation.SimulatedSwarm` (this class inherits them), evaluated on the
+  :class:`~tetherswarm.simulation.SimulatedSwarm` (both hold a
+  :class:`~tetherswarm.simulation.TeamTruth` and delegate to it), evaluated on the
   poses read back from IR-SIM after every step: range and line of sight against the true
   obstacles through ``World.region(known_only=False)``, because IR-SIM's field-of-view check
   ignores occlusion.
@@ -43,10 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.errors import TetherswarmError
-from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Roster
+from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Measurements, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
-from tetherswarm.simulation import ContactRecord, SimulatedSwarm
+from tetherswarm.simulation import ContactRecord, TeamTruth
 from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
@@ -147,8 +148,8 @@ def irsim_noise_alpha(
     return (float(a0), 0.0, float(a2), float(a3))
 
 
-class IrSimSwarm(SimulatedSwarm):
-    """A swarm-sensor team simulated by IR-SIM; same constructor and surface as the parent.
+class IrSimSwarm:
+    """A swarm-sensor team simulated by IR-SIM; the constructor and surface of ``SimulatedSwarm``.
 
     Parameters
     ----------
@@ -192,22 +193,27 @@ class IrSimSwarm(SimulatedSwarm):
         guard_step: float = 2.0,
         record_frames: bool = False,
     ) -> None:
-        super().__init__(
+        self._truth = TeamTruth(
             world,
             roster,
             X_GM,
-            motion=motion,
             sensing=sensing,
             rng=rng,
             samples_per_command=samples_per_command,
             guard_step=guard_step,
             record_frames=record_frames,
         )
+        self.motion = motion
+        self.sensing = sensing
+        self.log = self._truth.log
+        self._X = self._truth.X  # IR-SIM's poses are copied into the core's array
+        self._alive = self._truth.alive
+        self._guard_step = self._truth.guard_step
         if not self._guard_step > 0.0:
             raise ValueError(f"guard_step: must be > 0, got {guard_step}")
         self.step_time = self._guard_step / LINEAR_SPEED
         self.alpha = irsim_noise_alpha(motion.noise, step_time=self.step_time)
-        seed = int(self._motion_rng.integers(2**63))
+        seed = int(self._truth.motion_rng.integers(2**63))
         self.env: Any = _make_env(
             import_irsim(), world, roster, self._X, alpha=self.alpha, step_time=self.step_time,
             seed=seed,
@@ -219,6 +225,11 @@ class IrSimSwarm(SimulatedSwarm):
         self._read_states()
 
     # --- SwarmIO -------------------------------------------------------------------------
+    @property
+    def roster(self) -> Roster:
+        """Member numbering."""
+        return self._truth.roster
+
     def execute(self, commands: Commands) -> Executed:
         """Step IR-SIM through ``commands`` (all members together); see :class:`SwarmIO`."""
         m = commands.members
@@ -243,7 +254,7 @@ class IrSimSwarm(SimulatedSwarm):
         fired = np.zeros(k, dtype=bool)
         contact = np.zeros(k, dtype=bool)
         revealed_idx: set[int] = set()
-        sample_every = max(1, n_steps // self._samples)
+        sample_every = max(1, n_steps // self._truth.samples)
         ids = m.tolist()
         for step in range(n_steps):
             moving = ~stopped & (step < n_total)
@@ -283,25 +294,23 @@ class IrSimSwarm(SimulatedSwarm):
                 contact |= hit
                 stopped |= hit
             if guarded.any():
-                newly = self._guards_fired(commands, guarded & moving & ~stopped)
+                newly = self._truth.guards_fired(commands, guarded & moving & ~stopped)
                 fired |= newly
                 stopped |= newly
             last = step + 1 == n_steps or not (~stopped & (step + 1 < n_total)).any()
             if (step + 1) % sample_every == 0 or last:
-                self._record_sample(commands)
+                self._truth.record_sample(commands)
             if last:
                 break
         if n_steps == 0:
-            self._record_sample(commands)
+            self._truth.record_sample(commands)
         for j in ids:
             self._robots[j].stop_flag = True
         for robot in self._robots:  # IR-SIM keeps every state; only the last one is needed
             del robot.trajectory[:-1]
 
-        revealed_idx |= self._links_cut(commands)
-        new = sorted(revealed_idx - self._revealed)
-        self._revealed |= set(new)
-        revealed = tuple(np.asarray(self._world.obstacles[j].vertices, float) for j in new)
+        revealed_idx |= self._truth.links_cut(commands)
+        revealed = self._truth.reveal(revealed_idx)
         return Executed(
             members=m.copy(),
             turn=np.sign(turn) * turned,
@@ -312,20 +321,42 @@ class IrSimSwarm(SimulatedSwarm):
             failed=failed,
         )
 
-    # --- faults ----------------------------------------------------------------------------
+    def sense(self) -> Measurements:
+        """Every reading that exists now, at the poses read back from IR-SIM (see SwarmIO)."""
+        return self._truth.sense()
+
+    # --- faults and truth (experiment layer only): see :class:`TeamTruth` ---------------------
+    def fail_member(self, member: int) -> None:
+        """Make a member stop responding: it neither moves, senses, nor is sensed."""
+        self._truth.fail_member(member)
+
     def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
         """Move a member's true position by ``delta (2,)`` [mm] in IR-SIM without it knowing.
 
-        As :meth:`SimulatedSwarm.displace_member` (same checks), applied to IR-SIM's state.
+        As :meth:`TeamTruth.displace_member` (same checks), applied to IR-SIM's state.
         """
-        super().displace_member(member, delta)
+        self._truth.displace_member(member, delta)
         self._robots[member].set_state(_to_irsim_state(self._X[member]))
         self.env.refresh()  # IR-SIM's collision flags for the new pose
         self._read_states()
 
+    def truth_X_GM(self) -> FloatArray:
+        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
+        return self._truth.truth_X_GM()
+
+    def truth_alive(self) -> NDArray[np.bool_]:
+        """Which members still respond."""
+        return self._truth.truth_alive()
+
+    def chain_holds(
+        self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
+    ) -> bool:
+        """Check the chain condition of IV.A.1.ii at the current (or given) true poses."""
+        return self._truth.chain_holds(chain, connectivity_point, X_GM)
+
     # --- internals ------------------------------------------------------------------------
     def _read_states(self) -> None:
-        """Copy IR-SIM's robot states into the poses the inherited sensing and log read."""
+        """Copy IR-SIM's robot states into the core's poses (what sensing and the log read)."""
         S = np.hstack([r.state[:3] for r in self._robots]).T
         self._X[:, :2] = S[:, :2] * MM_PER_M
         self._X[:, 2] = S[:, 2]
