@@ -262,12 +262,33 @@ def test_a_tether_link_cut_by_an_unknown_obstacle_reveals_it() -> None:
     post = box(140.0, -10.0, 160.0, 10.0)
     world = World.create(BOUNDS, obstacles=(Obstacle(post, known=False),))
     sim = make_sim(world, [[300.0, 100.0]], [[100.0, 0.0], [200.0, 0.0]])
-    s1, s2 = sim.roster.sensors
+    # No chain declared: the simulator finds the cut link S1-S2 from the true poses.
+    ex = sim.execute(Commands([1], [0.0], [5.0]))
+    assert len(ex.revealed) == 1 and np.array_equal(ex.revealed[0], post)
+
+
+def test_link_cuts_come_from_the_true_poses_not_from_the_declared_chain() -> None:
+    post = box(140.0, 42.0, 160.0, 60.0)
+    far = box(315.0, 40.0, 335.0, 60.0)
+    world = World.create(
+        BOUNDS, obstacles=(Obstacle(post, known=False), Obstacle(far, known=False))
+    )
+    # S1-S2: 100 mm apart across the post. S2-S3: 250 mm apart (beyond the 200 mm range)
+    # across the far box. The home base sees S1 clear; S2 and S3 are out of its range.
+    sensors = [[100.0, 50.0], [200.0, 50.0], [450.0, 50.0]]
+    sim = make_sim(world, [[300.0, 150.0]], sensors)
+    _, s2, s3 = sim.roster.sensors
+    # The declared chain names only the out-of-range S2-S3 and omits the link S1-S2 that
+    # exists: only the post, which cuts a link that exists, is perceived.
     ex = sim.execute(
         Commands([1], [0.0], [5.0], stage="initial", configuration=1,
-                 connectivity_point="L0", chain=(s1, s2))
+                 connectivity_point="L0", chain=(s2, s3))
     )  # fmt: skip
     assert len(ex.revealed) == 1 and np.array_equal(ex.revealed[0], post)
+    # A failed sensor forms no link.
+    sim2 = make_sim(world, [[300.0, 150.0]], sensors[:2])
+    sim2.fail_member(int(sim2.roster.sensors[1]))
+    assert sim2.execute(Commands([1], [0.0], [5.0])).revealed == ()
 
 
 # --- the chain condition ----------------------------------------------------------------------

@@ -348,23 +348,29 @@ class TeamTruth:
             if not reg.line_of_sight(a[None], b[None])[0]
         }
 
-    def links_cut(self, commands: Commands) -> set[int]:
-        """Unknown obstacles that cut a tether link within range (they become perceived)."""
-        if not commands.chain or commands.connectivity_point is None:
-            return set()
+    def links_cut(self) -> set[int]:
+        """Unknown obstacles that cut a tether link in range; they become perceived.
+
+        Decided from the true state alone, not from the chain a controller declares: a link
+        is any pair of a responding mobile sensor and another responding sensor, the home
+        base or a landmark within sensing range; an unknown obstacle that blocks its line of
+        sight is perceived.
+        """
         unknown = [j for j, o in enumerate(self.world.obstacles) if j not in self.revealed]
         if not unknown:
             return set()
-        cp = commands.connectivity_point
-        p_L = (
-            self.X[HOME, :2]
-            if cp == HOME_BASE_ID
-            else self.world.p_GL[self.world.landmark_index(cp)]
-        )
-        pts = np.vstack([p_L, self.X[list(commands.chain), :2]])
-        a, b = pts[:-1], pts[1:]
-        near = np.hypot(*(b - a).T) <= 1.5 * self.sensing.sensing_range
-        a, b = a[near], b[near]
+        sensors = self.roster.sensors[self.alive[self.roster.sensors]]
+        if len(sensors) == 0:
+            return set()
+        P_S = self.X[sensors, :2]
+        P_O = np.vstack([self.X[HOME, :2][None], self.world.p_GL.reshape(-1, 2)])
+        r = self.sensing.sensing_range
+        tree = cKDTree(P_S)
+        pairs = tree.query_pairs(r, output_type="ndarray")
+        a, b = P_S[pairs[:, 0]], P_S[pairs[:, 1]]
+        near = tree.sparse_distance_matrix(cKDTree(P_O), r, output_type="ndarray")
+        a = np.vstack([a, P_S[near["i"]]])
+        b = np.vstack([b, P_O[near["j"]]])
         if len(a) == 0:
             return set()
         return {j for j in unknown if not self.obstacle_regions[j].line_of_sight(a, b).all()}
@@ -494,7 +500,7 @@ class SimulatedSwarm:
                 commands.stage, commands.configuration, int(m[j]), tuple(sorted(touched[j]))
             )
             self.log.contacts.append(stop)
-        revealed_idx |= self._truth.links_cut(commands)
+        revealed_idx |= self._truth.links_cut()
         revealed = self._truth.reveal(revealed_idx)
         return Executed(
             members=m.copy(),

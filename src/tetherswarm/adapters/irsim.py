@@ -309,7 +309,7 @@ class IrSimSwarm:
         for robot in self._robots:  # IR-SIM keeps every state; only the last one is needed
             del robot.trajectory[:-1]
 
-        revealed_idx |= self._truth.links_cut(commands)
+        revealed_idx |= self._truth.links_cut()
         revealed = self._truth.reveal(revealed_idx)
         return Executed(
             members=m.copy(),
