@@ -257,6 +257,43 @@ def motion_residuals(
         dz_s[g] = -W @ F
     return z, dz_s, dz_x
 
+@dataclass(frozen=True, eq=False)
+class Pattern:
+    """The sparsity structure of :func:`linearize`'s Jacobian for one problem.
+
+    It depends on the factors and the layout only, never on the point of linearization, so
+    :func:`~tetherswarm.estimation.solver.solve` builds it once and every later
+    linearization computes values only. ``keep`` selects the nonzeros over free columns
+    among all Jacobian entries; ``rows, cols`` are the kept ones. ``order``, ``indptr`` and
+    ``indices`` are the CSR layout of the Jacobian (rows, then columns ascending, as scipy's
+    COO to CSR conversion gives it), or ``order`` is None if some entry is duplicated (then
+    :func:`normal_equations` converts from triplets as without a pattern).
+    """
+
+    rows: IntArray
+    cols: IntArray
+    keep: NDArray[np.bool_]
+    n_rows: int
+    n_var: int
+    order: IntArray | None
+    indptr: IntArray
+    indices: IntArray
+
+    @staticmethod
+    def create(
+        rows: IntArray, cols: IntArray, keep: NDArray[np.bool_], n_rows: int, n_var: int
+    ) -> Pattern:
+        """Index the kept triplets ``rows, cols`` (``keep`` over all entries) once."""
+        order = np.lexsort((cols, rows)).astype(np.int64)
+        r_s, c_s = rows[order], cols[order]
+        dup = bool(np.any((r_s[1:] == r_s[:-1]) & (c_s[1:] == c_s[:-1])))
+        indptr = np.zeros(n_rows + 1, dtype=np.int64)
+        np.cumsum(np.bincount(rows, minlength=n_rows), out=indptr[1:])
+        return Pattern(
+            rows, cols, keep, n_rows, n_var, None if dup else order, indptr, c_s.copy()
+        )
+
+
 def linearize(
     X: FloatArray,
     Q: FloatArray,
@@ -266,6 +303,7 @@ def linearize(
     motion: MotionPrior | None = None,
     S: FloatArray | None = None,
     joint: JointPrior | None = None,
+    pattern: Pattern | None = None,
 ) -> tuple[FloatArray, IntArray, IntArray, FloatArray, int]:
     """Whitened residuals and Jacobian triplets at poses, points and start poses.
 
@@ -283,10 +321,51 @@ def linearize(
         Nonzeros of the Jacobian ``dr/dx`` over the free coordinates (no duplicates).
     n_meas_rows : int
         ``2e``: the rows that a robust loss may down-weight.
+
+    With ``pattern`` (:func:`linearize_pattern` of the same problem) only the values are
+    computed; ``rows, cols`` are the pattern's.
     """
+    r, R, C, V, keep, n_meas = _linearize(X, Q, graph, prior, layout, motion, S, joint, pattern)
+    if pattern is not None:
+        return r, pattern.rows, pattern.cols, V[pattern.keep], n_meas
+    assert R is not None and C is not None and keep is not None
+    return r, R[keep], C[keep], V[keep], n_meas
+
+
+def linearize_pattern(
+    X: FloatArray,
+    Q: FloatArray,
+    graph: Graph,
+    prior: GaussPrior,
+    layout: Layout,
+    motion: MotionPrior | None = None,
+    S: FloatArray | None = None,
+    joint: JointPrior | None = None,
+) -> tuple[FloatArray, FloatArray, int, Pattern]:
+    """:func:`linearize`, returning ``(r, vals, n_meas_rows, pattern)`` with the pattern."""
+    r, R, C, V, keep, n_meas = _linearize(X, Q, graph, prior, layout, motion, S, joint, None)
+    assert R is not None and C is not None and keep is not None
+    pattern = Pattern.create(R[keep], C[keep], keep, len(r), layout.n_var)
+    return r, V[keep], n_meas, pattern
+
+
+def _linearize(
+    X: FloatArray,
+    Q: FloatArray,
+    graph: Graph,
+    prior: GaussPrior,
+    layout: Layout,
+    motion: MotionPrior | None,
+    S: FloatArray | None,
+    joint: JointPrior | None,
+    pattern: Pattern | None,
+) -> tuple[
+    FloatArray, IntArray | None, IntArray | None, FloatArray, NDArray[np.bool_] | None, int
+]:
+    """Residuals, all Jacobian triplets (rows and columns unless ``pattern``) and ``keep``."""
+    index = pattern is None
     e = len(graph)
     pos = np.vstack([X[:, :2], Q]) if len(Q) else X[:, :2]
-    pos_cols = np.vstack([layout.pose_cols[:, :2], layout.point_cols])
     a, q = graph.obs, graph.tgt
     # The range-bearing factors: the sensing model's h and whitened Jacobian (eq. 7).
     d, b, Hab = range_bearing_jacobian(
@@ -294,33 +373,36 @@ def linearize(
     )
     r_d = (d - graph.distance) / graph.sigma_d
     r_b = wrap_angle(b - graph.bearing) / graph.sigma_b
-    row_d = 2 * np.arange(e)
-    row_b = row_d + 1
-    ca, cq = layout.pose_cols[a], pos_cols[q]
-    rows = [
-        np.tile(row_d, 4),
-        np.tile(row_b, 5),
-    ]
-    cols = [
-        np.concatenate([ca[:, 0], ca[:, 1], cq[:, 0], cq[:, 1]]),
-        np.concatenate([ca[:, 0], ca[:, 1], ca[:, 2], cq[:, 0], cq[:, 1]]),
-    ]
+    rows: list[IntArray] = []
+    cols: list[IntArray] = []
+    if index:
+        pos_cols = np.vstack([layout.pose_cols[:, :2], layout.point_cols])
+        row_d = 2 * np.arange(e)
+        row_b = row_d + 1
+        ca, cq = layout.pose_cols[a], pos_cols[q]
+        rows += [np.tile(row_d, 4), np.tile(row_b, 5)]
+        cols += [
+            np.concatenate([ca[:, 0], ca[:, 1], cq[:, 0], cq[:, 1]]),
+            np.concatenate([ca[:, 0], ca[:, 1], ca[:, 2], cq[:, 0], cq[:, 1]]),
+        ]
     vals = [
         Hab[:, 0, [0, 1, 3, 4]].T.reshape(-1),  # the distance does not depend on theta_A
         Hab[:, 1, :].T.reshape(-1),
     ]
     r = [np.stack([r_d, r_b], axis=1).reshape(-1)]
+    three = np.arange(3)
     na = len(prior.idx)
     if na:
         i = prior.idx
         err = X[i] - prior.mean
         err[:, 2] = wrap_angle(err[:, 2])
         r.append(np.einsum("aij,aj->ai", prior.sqrt_info, err).reshape(-1))
-        base = 2 * e + 3 * np.arange(na)
-        rows.append(
-            np.repeat(base[:, None, None] + np.arange(3)[None, :, None], 3, axis=2).reshape(-1)
-        )
-        cols.append(np.repeat(layout.pose_cols[i][:, None, :], 3, axis=1).reshape(-1))
+        if index:
+            base = 2 * e + 3 * np.arange(na)
+            rows.append(
+                np.repeat(base[:, None, None] + three[None, :, None], 3, axis=2).reshape(-1)
+            )
+            cols.append(np.repeat(layout.pose_cols[i][:, None, :], 3, axis=1).reshape(-1))
         vals.append(prior.sqrt_info.reshape(-1))
     if motion is not None and len(motion):
         assert S is not None
@@ -329,18 +411,25 @@ def linearize(
         err = S - motion.start.mean
         err[:, 2] = wrap_angle(err[:, 2])
         r.append(np.einsum("aij,aj->ai", motion.start.sqrt_info, err).reshape(-1))
-        three = np.arange(3)
-        srow = mbase + 3 * np.arange(nb)
-        rows.append(np.repeat(srow[:, None, None] + three[None, :, None], 3, axis=2).reshape(-1))
-        cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
+        if index:
+            srow = mbase + 3 * np.arange(nb)
+            rows.append(
+                np.repeat(srow[:, None, None] + three[None, :, None], 3, axis=2).reshape(-1)
+            )
+            cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
         vals.append(motion.start.sqrt_info.reshape(-1))
         z, dz_s, dz_x = motion_residuals(motion, S, X[motion.idx])
         r.append(z.reshape(-1))
-        zrow = np.repeat((mbase + 3 * nb + 3 * np.arange(nb))[:, None, None] + three[None, :, None],
-                         3, axis=2).reshape(-1)  # fmt: skip
-        rows += [zrow, zrow]
-        cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
-        cols.append(np.repeat(layout.pose_cols[motion.idx][:, None, :], 3, axis=1).reshape(-1))
+        if index:
+            zrow = np.repeat(
+                (mbase + 3 * nb + 3 * np.arange(nb))[:, None, None] + three[None, :, None],
+                3, axis=2,
+            ).reshape(-1)  # fmt: skip
+            rows += [zrow, zrow]
+            cols.append(np.repeat(layout.start_cols[:, None, :], 3, axis=1).reshape(-1))
+            cols.append(
+                np.repeat(layout.pose_cols[motion.idx][:, None, :], 3, axis=1).reshape(-1)
+            )
         vals += [dz_s.reshape(-1), dz_x.reshape(-1)]
     if joint is not None and len(joint):
         k = len(joint)
@@ -356,15 +445,18 @@ def linearize(
         err = v - joint.mean
         err[:, 2] = wrap_angle(err[:, 2])
         r.append(joint.sqrt_info @ err.reshape(-1))
-        jbase = sum(len(x) for x in r) - 3 * k
-        rows.append(np.repeat(jbase + np.arange(3 * k), 3 * k))
-        cols.append(np.tile(vcols.reshape(-1), 3 * k))
+        if index:
+            jbase = sum(len(x) for x in r) - 3 * k
+            rows.append(np.repeat(jbase + np.arange(3 * k), 3 * k))
+            cols.append(np.tile(vcols.reshape(-1), 3 * k))
         vals.append(joint.sqrt_info.reshape(-1))
+    V = np.concatenate(vals)
+    if not index:
+        return np.concatenate(r), None, None, V, None, 2 * e
     R = np.concatenate(rows)
     C = np.concatenate(cols)
-    V = np.concatenate(vals)
     keep = C >= 0
-    return np.concatenate(r), R[keep], C[keep], V[keep], 2 * e
+    return np.concatenate(r), R, C, V, keep, 2 * e
 
 
 def huber_weights(r: FloatArray, n_meas: int, k: float | None) -> FloatArray:
@@ -394,8 +486,13 @@ def normal_equations(
     n_var: int,
     w: FloatArray,
     dense: bool,
+    pattern: Pattern | None = None,
 ) -> tuple[FloatArray | sp.csc_matrix, FloatArray]:
-    """``H = J^T diag(w) J`` and ``g = J^T diag(w) r``."""
+    """``H = J^T diag(w) J`` and ``g = J^T diag(w) r``.
+
+    With the problem's ``pattern`` (same ``rows, cols``) the sparse Jacobian is laid out
+    from its cached CSR structure instead of being converted from triplets (same matrix).
+    """
     sw = np.sqrt(w)
     v = vals * sw[rows]
     rw = r * sw
@@ -403,7 +500,13 @@ def normal_equations(
         J = np.zeros((len(r), n_var))
         J[rows, cols] = v
         return J.T @ J, J.T @ rw
-    Js = sp.csr_matrix((v, (rows, cols)), shape=(len(r), n_var))
+    if pattern is not None and pattern.order is not None:
+        Js = sp.csr_matrix(
+            (v[pattern.order], pattern.indices, pattern.indptr), shape=(len(r), n_var)
+        )
+        Js.has_canonical_format = True
+    else:
+        Js = sp.csr_matrix((v, (rows, cols)), shape=(len(r), n_var))
     H = (Js.T @ Js).tocsc()
     return H, Js.T @ rw
 

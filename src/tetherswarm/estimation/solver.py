@@ -30,6 +30,7 @@ from tetherswarm.estimation.factors import (
     MotionPrior,
     huber_weights,
     linearize,
+    linearize_pattern,
     normal_equations,
     robust_cost,
 )
@@ -275,7 +276,9 @@ def solve(
     n_var = layout.n_var
     dense = n_var <= DENSE_LIMIT
     k = huber_threshold
-    r, rows, cols, vals, nm = linearize(X, Q, graph, prior, layout, motion, S, joint)
+    # The Jacobian's sparsity depends on the factors only: index it once, then only values.
+    r, vals, nm, pattern = linearize_pattern(X, Q, graph, prior, layout, motion, S, joint)
+    rows, cols = pattern.rows, pattern.cols
     cost = robust_cost(r, nm, k)
     if n_var == 0:
         empty = np.zeros((0, 0))
@@ -285,7 +288,9 @@ def solve(
     it = 0
     perm: IntArray | None = None
     private = motion is not None and layout.n_private > 0
-    H, g = normal_equations(r, rows, cols, vals, n_var, huber_weights(r, nm, k), dense)
+    H, g = normal_equations(
+        r, rows, cols, vals, n_var, huber_weights(r, nm, k), dense, pattern
+    )
     while it < max_iterations:
         it += 1
         if dense:
@@ -315,8 +320,8 @@ def solve(
             else:
                 delta = -_sparse_step(H, g, lam * dH, band)
             Xn, Qn, Sn = _apply(X, Q, S, delta, layout)
-            rn, rows_n, cols_n, vals_n, _ = linearize(
-                Xn, Qn, graph, prior, layout, motion, Sn, joint
+            rn, _, _, vals_n, _ = linearize(
+                Xn, Qn, graph, prior, layout, motion, Sn, joint, pattern
             )
             cost_n = robust_cost(rn, nm, k)
             if np.isfinite(cost_n) and cost_n <= cost:
@@ -327,9 +332,11 @@ def solve(
             converged = True  # no descent direction left: at a (numerical) minimum
             break
         decrease = cost - cost_n
-        X, Q, S, r, rows, cols, vals, cost = Xn, Qn, Sn, rn, rows_n, cols_n, vals_n, cost_n
+        X, Q, S, r, vals, cost = Xn, Qn, Sn, rn, vals_n, cost_n
         lam = max(lam * 0.1, 1e-9)
-        H, g = normal_equations(r, rows, cols, vals, n_var, huber_weights(r, nm, k), dense)
+        H, g = normal_equations(
+            r, rows, cols, vals, n_var, huber_weights(r, nm, k), dense, pattern
+        )
         if decrease <= tolerance * max(cost, 1e-300) or float(np.abs(delta).max()) < 1e-9:
             converged = True
             break
