@@ -374,7 +374,8 @@ MALFORMED: list[tuple[str, str, tuple[str, ...]]] = [
             "seed: expected an integer, got 1.5",
             "swarm.n_robots: expected an integer, got 'ten'",
             "controller.estimator: must be 'paper' or 'joint', got 'kalman'",
-            "controller.robust: expected true or false, got 'yes'",
+            "controller.robust: expected true or false, got 'yes' (YAML 1.1's yes/no/on/off "
+            "are not booleans here: write true or false)",
             "world2: unknown key (did you mean 'world'?)",
         ),
     ),
@@ -486,10 +487,10 @@ MALFORMED: list[tuple[str, str, tuple[str, ...]]] = [
     ("empty file", "", ("the file is empty",)),
     (
         "numbers YAML reads as text, and out of range",
-        BASE + "swarm: {topology_radius: 1e3, min_spacing: 2.0e+12}\n",
+        BASE + "swarm: {topology_radius: 1_000, min_spacing: 2.0e+12}\n",
         (
-            "swarm.topology_radius: expected a number, got '1e3' (a string: YAML reads 1e3 as "
-            "text, write 1.0e3)",
+            "swarm.topology_radius: expected a number, got '1_000' (a string: write plain "
+            "decimal digits, e.g. 1000, 0.5 or 1.0e+3, unquoted)",
             "swarm.min_spacing: must be <= 1000000000, got 2000000000000.0",
         ),
     ),

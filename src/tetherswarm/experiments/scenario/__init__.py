@@ -1,6 +1,7 @@
 """Scenario files: the YAML schema, its loader, and the set-up a scenario describes.
 
-A scenario file is data (``yaml.safe_load`` only). Its sections map one-to-one onto the
+A scenario file is data (``yaml.safe_load`` only, with YAML 1.2's exact numbers and booleans:
+:mod:`~tetherswarm.experiments.scenario.yamlio`). Its sections map one-to-one onto the
 library's parameter dataclasses; angles are in degrees at this edge only (fields ending in
 ``_deg``) and converted to radians here. Every problem found is reported at once, each with its
 location in the file's own terms::

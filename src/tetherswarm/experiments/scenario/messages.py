@@ -66,17 +66,6 @@ def _show(value: Any) -> str:
     return f"a {type(value).__name__}"
 
 
-def _number_hint(value: Any) -> str:
-    """Explain a number PyYAML read as a string (YAML 1.1 needs a dot before an exponent)."""
-    if isinstance(value, str):
-        try:
-            float(value)
-        except ValueError:
-            return ""
-        return " (a string: YAML reads 1e3 as text, write 1.0e3)"
-    return ""
-
-
 def _format_loc(loc: Sequence[Any]) -> str:
     out = ""
     for part in loc:

@@ -9,6 +9,7 @@ from typing import Any
 
 import yaml
 
+from tetherswarm.experiments.scenario import yamlio
 from tetherswarm.experiments.scenario.messages import _format_loc
 from tetherswarm.experiments.scenario.schema import _annotation_at, _model_at, _unwrap
 
@@ -29,8 +30,13 @@ def _apply_override(tree: dict[Any, Any], text: str) -> str | None:
             return f"{where}: {key!r} is not a key path like 'a.b' or 'a.b[2].c'"
         parts.append(m.group(1))
         parts.extend(int(i) for i in re.findall(r"\[([0-9]+)\]", m.group(2)))
-    # The key path must exist in the schema.
+    # The key path must exist in the schema (a mapping field, such as
+    # planner.delta_overrides, takes any key: its values are checked by the schema).
     for k, part in enumerate(parts):
+        if k and typing.get_origin(_unwrap(_annotation_at(parts[:k]))) is dict:
+            if k != len(parts) - 1 or not isinstance(part, str):
+                return f"{where}: {_format_loc(parts[: k + 1])!r}: a mapping's values are numbers"
+            break
         if isinstance(part, str):
             model = _model_at(parts[:k])
             if model is None or part not in model.model_fields:
@@ -45,7 +51,7 @@ def _apply_override(tree: dict[Any, Any], text: str) -> str | None:
             if typing.get_origin(parent) not in (tuple, list):
                 return f"{where}: {_format_loc(parts[:k])!r} is not a list"
     try:
-        value = yaml.safe_load(raw)
+        value = yamlio.load(raw)
     except yaml.YAMLError as exc:
         reason = getattr(exc, "problem", None) or "invalid YAML"
         return f"{where}: the value is not valid YAML ({reason})"

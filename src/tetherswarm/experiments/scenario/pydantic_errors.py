@@ -9,15 +9,17 @@ from typing import Any
 
 import yaml
 
-from tetherswarm.experiments.scenario.messages import _format_loc, _num, _number_hint, _show
+from tetherswarm.experiments.scenario.messages import _format_loc, _num, _show
 from tetherswarm.experiments.scenario.schema import _model_at
+from tetherswarm.experiments.scenario.yamlio import scalar_hint
 
 
 def _format_error(err: Any) -> str:
     loc = tuple(err["loc"])
     kind = err["type"]
     ctx = err.get("ctx") or {}
-    got = _show(err.get("input"))
+    value = err.get("input")
+    got = _show(value)
     if kind == "invalid_key":
         return f"{_format_loc((*loc[:-1], str(loc[-1])))}: keys must be strings, got {got}"
     messages = {
@@ -26,13 +28,13 @@ def _format_error(err: Any) -> str:
         "greater_than": f"must be > {_num(ctx.get('gt', 0))}, got {got}",
         "less_than_equal": f"must be <= {_num(ctx.get('le', 0))}, got {got}",
         "less_than": f"must be < {_num(ctx.get('lt', 0))}, got {got}",
-        "int_type": f"expected an integer, got {got}",
+        "int_type": f"expected an integer, got {got}{scalar_hint(value, 'integer')}",
         "int_from_float": f"expected an integer, got {got}",
         "int_parsing": f"expected an integer, got {got}",
-        "float_type": f"expected a number, got {got}{_number_hint(err.get('input'))}",
+        "float_type": f"expected a number, got {got}{scalar_hint(value, 'number')}",
         "float_parsing": f"expected a number, got {got}",
         "finite_number": f"must be a finite number, got {got}",
-        "bool_type": f"expected true or false, got {got}",
+        "bool_type": f"expected true or false, got {got}{scalar_hint(value, 'boolean')}",
         "bool_parsing": f"expected true or false, got {got}",
         "string_type": f"expected a string, got {got}",
         "string_too_short": "must not be empty",
