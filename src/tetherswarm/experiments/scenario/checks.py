@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
+import math
+import os
 from typing import Any
 
 import numpy as np
@@ -12,6 +15,8 @@ from pydantic import TypeAdapter, ValidationError
 from tetherswarm.experiments.scenario.build import _connected
 from tetherswarm.experiments.scenario.messages import _num, _pt
 from tetherswarm.experiments.scenario.schema import (
+    MAX_LANDMARKS,
+    MAX_OBSTACLE_VERTICES,
     Bounds,
     EventSpec,
     LandmarkSpec,
@@ -79,8 +84,8 @@ def _validate_alone(adapter: TypeAdapter[Any], value: Any) -> Any:
 
 def _items_alone(model: type[_Spec], raw: Any) -> list[tuple[int, Any]]:
     """Collect the ``(index, spec)`` of the items of a list that validate on their own."""
-    if not isinstance(raw, list):
-        return []
+    if not isinstance(raw, list) or len(raw) > max(MAX_LANDMARKS, MAX_OBSTACLE_VERTICES):
+        return []  # over a limit (reported by the schema): not worth checking one by one
     out = []
     for k, item in enumerate(raw):
         spec = _validate_alone(TypeAdapter(model), item)
@@ -89,8 +94,125 @@ def _items_alone(model: type[_Spec], raw: Any) -> list[tuple[int, Any]]:
     return out
 
 
-def _semantic_errors(sections: dict[str, Any]) -> list[str]:
+#: Area fraction of a random topology's disc its robots' spacing discs may cover before it
+#: is crowded: well below random packing's jamming limit (0.547). Rejection sampling then
+#: takes < 1 s a draw for 1,000 robots; a crowded disc makes it shrink the spacing pass after
+#: pass (measured here: 50 robots in 75 mm at 25 mm, 3.9 s a draw; 100: 8.1 s; 1,000: 33 s).
+MAX_PACKING = 0.25
+#: Most robots of a random topology; larger swarms list theirs (``robots``).
+MAX_RANDOM_TOPOLOGY = 1_000
+#: Most robots of a crowded random topology (beyond :data:`MAX_PACKING`).
+MAX_CROWDED_RANDOM_TOPOLOGY = 100
+#: Most nodes of a tether spanning world.bounds' diagonal at the planner's node spacing.
+MAX_TETHER_NODES = 100_000
+#: Memory one robot takes in one configuration of a run, measured on ``large_swarm``
+#: (1,000 robots, 6 configurations) [bytes], with a margin.
+BYTES_PER_ROBOT_CONFIGURATION = 64 * 1024
+
+
+def memory_budget() -> int:
+    """Bytes a run may plan to use: half the machine's memory (or of the address-space limit)."""
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        total = 8 * 1024**3
+    try:
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+        if soft != resource.RLIM_INFINITY:
+            total = min(total, soft)
+    except (ImportError, ValueError, OSError):  # pragma: no cover - not POSIX
+        pass
+    return int(total // 2)
+
+
+def max_robot_configurations() -> int:
+    """Most robots x configurations (C_0 included) a run may hold on this machine."""
+    return memory_budget() // BYTES_PER_ROBOT_CONFIGURATION
+
+
+def _resource_errors(sections: dict[str, Any]) -> list[str]:
+    """Limits on what a run would build, each message naming the limit."""
     errors: list[str] = []
+    w: WorldSpec | None = sections.get("world")
+    swarm: SwarmSpec | None = sections.get("swarm")
+    path: PathSpec | None = sections.get("path")
+    noise: NoiseSpec | None = sections.get("noise")
+    planner: PlannerSpec | None = sections.get("planner")
+    if swarm is not None and path is not None:
+        random_needed = path.generator is not None or any(
+            c.robots is None for c in path.configurations or ()
+        )
+        n, r, s = swarm.n_robots, swarm.topology_radius, swarm.min_spacing
+        if random_needed and n > MAX_RANDOM_TOPOLOGY:
+            errors.append(
+                f"swarm.n_robots: {n} robots in a random topology, more than the limit of "
+                f"{MAX_RANDOM_TOPOLOGY} (MAX_RANDOM_TOPOLOGY); list the robots of every "
+                "configuration (path.configurations[i].robots) for a larger swarm"
+            )
+        elif random_needed and n > MAX_CROWDED_RANDOM_TOPOLOGY and s > 0:
+            cover = n * (s / 2) ** 2 / (r + s / 2) ** 2
+            if cover > MAX_PACKING:
+                need = (s / 2) * math.sqrt(n / MAX_PACKING) - s / 2
+                errors.append(
+                    f"swarm.n_robots: {n} robots crowd a random topology of "
+                    f"swarm.topology_radius {_num(r)} mm at swarm.min_spacing {_num(s)} mm "
+                    f"(their spacing discs would cover {cover:.2g} of it; beyond {MAX_PACKING} "
+                    f"at most {MAX_CROWDED_RANDOM_TOPOLOGY} robots: "
+                    f"MAX_CROWDED_RANDOM_TOPOLOGY); raise topology_radius to at least "
+                    f"{math.ceil(need)} mm or lower min_spacing"
+                )
+        cells = n * (path.n_configurations + 1)
+        limit = max_robot_configurations()
+        if cells > limit:
+            errors.append(
+                f"swarm.n_robots: {n} robots x {path.n_configurations + 1} configurations = "
+                f"{cells}, more than the limit of {limit} on this machine (half its memory, "
+                f"{memory_budget() / 1024**3:.1f} GiB, at "
+                f"{BYTES_PER_ROBOT_CONFIGURATION // 1024} KiB each)"
+            )
+    if w is not None and noise is not None and planner is not None:
+        xmin, ymin, xmax, ymax = w.bounds
+        spacing = noise.sensing.sensing_range / planner.safety_factor
+        nodes = math.hypot(xmax - xmin, ymax - ymin) / spacing
+        if nodes > MAX_TETHER_NODES:
+            errors.append(
+                f"noise.sensing.sensing_range: a tether across world.bounds would have "
+                f"{nodes:.3g} nodes {_num(spacing)} mm apart (sensing_range / "
+                f"planner.safety_factor), more than the limit of {MAX_TETHER_NODES} "
+                "(MAX_TETHER_NODES)"
+            )
+    return errors
+
+
+#: Optional dependencies of planner choices: (field, value, module, extra).
+_EXTRAS = (
+    ("path_method", "rrtstar", "ompl", "ompl"),
+    ("allocation", "ga", "deap", "ga"),
+)
+
+
+def _extras_errors(planner: PlannerSpec | None) -> list[str]:
+    """Planner choices whose optional dependency is not installed."""
+    errors: list[str] = []
+    for field, value, module, extra in _EXTRAS:
+        if planner is not None and getattr(planner, field) == value:
+            try:
+                found = importlib.util.find_spec(module) is not None
+            except (ImportError, ValueError):
+                found = False
+            if not found:
+                errors.append(
+                    f"planner.{field}: {value!r} needs the '{extra}' extra "
+                    f"(pip install 'tetherswarm[{extra}]'), which is not installed"
+                )
+    return errors
+
+
+def _semantic_errors(sections: dict[str, Any]) -> list[str]:
+    errors: list[str] = _resource_errors(sections)
+    errors.extend(_extras_errors(sections.get("planner")))
     world: World | None = None
     w: WorldSpec | None = sections.get("world")
     if w is not None:
@@ -156,6 +278,12 @@ def _check_world(
     for j, lm in landmarks:
         if lm.id == HOME_BASE_ID:
             errors.append(f"world.landmarks[{j}].id: {HOME_BASE_ID!r} is the home base")
+            continue
+        if math.hypot(*lm.position) < CENTRING_TOLERANCE:
+            errors.append(
+                f"world.landmarks[{j}].position: {_pt(lm.position)} is the home base "
+                f"{HOME_BASE_ID} at (0, 0); a second connectivity point there adds nothing"
+            )
             continue
         if lm.id in first:
             errors.append(

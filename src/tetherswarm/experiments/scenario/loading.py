@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import os
+import stat
 from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
@@ -12,6 +13,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from tetherswarm.experiments.scenario import yamlio
 from tetherswarm.experiments.scenario.checks import (
     _SECTIONS,
     _semantic_errors,
@@ -57,7 +59,11 @@ def resolve_scenario_path(file: str) -> str:
     >>> Path(resolve_scenario_path("fig11")).name
     'fig11.yaml'
     """
-    if not Path(file).exists() and file in builtin_scenario_names():
+    try:
+        exists = Path(file).exists()
+    except (OSError, ValueError):  # a name too long, or with a NUL byte: load_scenario says so
+        return file
+    if not exists and file in builtin_scenario_names():
         return str(builtin_scenario_path(file))
     return file
 
@@ -83,24 +89,55 @@ def load_scenario(path: str | os.PathLike[str], overrides: Sequence[str] = ()) -
     source = os.fspath(path)
     p = Path(source)
     try:
-        if p.is_dir():
-            raise ScenarioFileError(source, ["is a directory, not a scenario file"])
-        size = p.stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise ScenarioFileError(
-                source, [f"file too large ({size} bytes; at most {MAX_FILE_BYTES})"]
-            )
-        raw = p.read_bytes()
+        raw = _read_regular_file(source)
     except FileNotFoundError:
         raise ScenarioFileError(source, ["no such file"]) from None
     except OSError as exc:
         raise ScenarioFileError(source, [f"cannot be read ({exc.strerror or exc})"]) from None
+    except ValueError:  # os.open: "embedded null byte"
+        raise ScenarioFileError(source[:80], ["cannot be read (a NUL byte in the name)"]) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:
         reason = f"not UTF-8 text ({exc.reason} at byte {exc.start})"
         raise ScenarioFileError(source, [reason]) from None
     return scenario_from_text(text, source=source, overrides=overrides, default_name=p.stem)
+
+
+def _read_regular_file(source: str) -> bytes:
+    """Read at most :data:`MAX_FILE_BYTES` of a regular file (never a device, FIFO, socket).
+
+    Opened without blocking (a FIFO without a writer does not hang), checked on the open
+    descriptor (no race with a rename), and read only up to the cap plus one byte (a file
+    that grows, or lies about its size, cannot fill memory).
+    """
+    flags = os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0)
+    fd = os.open(source, flags)
+    try:
+        st = os.fstat(fd)
+        if stat.S_ISDIR(st.st_mode):
+            raise ScenarioFileError(source, ["is a directory, not a scenario file"])
+        if not stat.S_ISREG(st.st_mode):
+            raise ScenarioFileError(
+                source, ["is not a regular file (a device, FIFO or socket); give a scenario file"]
+            )
+        if st.st_size > MAX_FILE_BYTES:
+            raise ScenarioFileError(
+                source, [f"file too large ({st.st_size} bytes; at most {MAX_FILE_BYTES})"]
+            )
+        chunks: list[bytes] = []
+        size = 0
+        while size <= MAX_FILE_BYTES:
+            chunk = os.read(fd, min(1 << 20, MAX_FILE_BYTES + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > MAX_FILE_BYTES:
+            raise ScenarioFileError(source, [f"file too large (more than {MAX_FILE_BYTES} bytes)"])
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
 
 
 def scenario_from_text(
@@ -115,8 +152,8 @@ def scenario_from_text(
         raise ScenarioFileError(source, ["the file is empty"])
     errors: list[str] = []
     try:
-        data = yaml.safe_load(text)
-        errors.extend(_duplicate_keys(yaml.compose(text, Loader=yaml.SafeLoader)))
+        data = yamlio.load(text)
+        errors.extend(_duplicate_keys(yamlio.compose(text)))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         reason = exc.problem or exc.context or "invalid YAML"

@@ -65,10 +65,28 @@ def _n_numbers(n: int, shape: str) -> Any:
 #: Largest magnitude of any number in a scenario (1000 km in mm): keeps geometry overflow-free.
 MAX_MAGNITUDE = 1e9
 
+#: Longest name (scenario, obstacle), landmark id and text field [characters].
+MAX_NAME = 200
+MAX_DESCRIPTION = 10_000
+#: Largest seed (as the command line's ``--seed``).
+MAX_SEED = 2**63 - 1
+#: Most robots, sensors and desired configurations of one scenario.
+MAX_ROBOTS = 10_000
+MAX_SENSORS = 10_000
+MAX_CONFIGURATIONS = 10_000
+#: Most landmarks: the connectivity search weighs every landmark for every configuration
+#: (1,000 landmarks: 14 s of planning for three configurations here).
+MAX_LANDMARKS = 1_000
+#: Most obstacle vertices, over all obstacles: the visibility graph grows with their square
+#: (one 1,024-vertex obstacle: 27 s of planning for three configurations here).
+MAX_OBSTACLE_VERTICES = 1_000
+
 Finite = Annotated[float, Strict(), AllowInfNan(False), Field(ge=-MAX_MAGNITUDE, le=MAX_MAGNITUDE)]
 Int = Annotated[int, Strict()]
 Bool = Annotated[bool, Strict()]
 Str = Annotated[str, Strict()]
+Name = Annotated[str, Strict(), Field(max_length=MAX_NAME)]
+Seed = Annotated[int, Strict(), Field(ge=0, le=MAX_SEED)]
 Point = Annotated[tuple[Finite, Finite], _n_numbers(2, "[x, y]")]
 Bounds = Annotated[tuple[Finite, Finite, Finite, Finite], _n_numbers(4, "[xmin, ymin, xmax, ymax]")]
 
@@ -84,25 +102,38 @@ class _Spec(BaseModel):
 class LandmarkSpec(_Spec):
     """A landmark ``{id, position, variance_scale}`` (:class:`tetherswarm.world.Landmark`)."""
 
-    id: Annotated[Str, Field(min_length=1)]
+    id: Annotated[Name, Field(min_length=1)]
     position: Point
-    variance_scale: Annotated[Finite, Field(gt=0.0)] = 1.0
+    #: Scale of the landmark's measurement variances: within three decades of the sensors'.
+    variance_scale: Annotated[Finite, Field(ge=1e-3, le=1e3)] = 1.0
 
 
 class ObstacleSpec(_Spec):
     """A polygonal obstacle (:class:`tetherswarm.world.Obstacle`)."""
 
-    vertices: Annotated[tuple[Point, ...], Field(min_length=3)]
+    vertices: Annotated[tuple[Point, ...], Field(min_length=3, max_length=MAX_OBSTACLE_VERTICES)]
     known: Bool = True
-    name: Str = ""
+    name: Name = ""
 
 
 class WorldSpec(_Spec):
     """``world``: bounds [mm], landmarks and obstacles (:class:`tetherswarm.world.World`)."""
 
     bounds: Bounds
-    landmarks: tuple[LandmarkSpec, ...] = ()
-    obstacles: tuple[ObstacleSpec, ...] = ()
+    landmarks: Annotated[tuple[LandmarkSpec, ...], Field(max_length=MAX_LANDMARKS)] = ()
+    obstacles: Annotated[tuple[ObstacleSpec, ...], Field(max_length=MAX_OBSTACLE_VERTICES)] = ()
+
+    @model_validator(mode="after")
+    def _vertex_budget(self) -> WorldSpec:
+        total = sum(len(o.vertices) for o in self.obstacles)
+        if total > MAX_OBSTACLE_VERTICES:
+            raise PydanticCustomError(
+                "scenario",
+                "obstacles: {total} vertices in all, more than the limit of {limit} "
+                "(MAX_OBSTACLE_VERTICES: planning time grows with their square)",
+                {"total": total, "limit": MAX_OBSTACLE_VERTICES},
+            )
+        return self
 
     def build(self) -> World:
         """Build the validated :class:`World` (raises :class:`WorldError` if invalid)."""
@@ -121,8 +152,8 @@ class WorldSpec(_Spec):
 class SwarmSpec(_Spec):
     """``swarm``: number of robots and the random-topology parameters [mm]."""
 
-    n_robots: Annotated[Int, Field(ge=1, le=10_000)] = 10
-    topology_radius: Annotated[Finite, Field(gt=0.0)] = 75.0
+    n_robots: Annotated[Int, Field(ge=1, le=MAX_ROBOTS)] = 10
+    topology_radius: Annotated[Finite, Field(ge=1.0)] = 75.0
     min_spacing: Annotated[Finite, Field(ge=0.0)] = 25.0
 
     @model_validator(mode="after")
@@ -148,10 +179,10 @@ class GeneratorSpec(_Spec):
     """``path.generator``: a random PTP path (:func:`~tetherswarm.models.swarm.random_ptp_path`)."""
 
     kind: Literal["random"] = "random"
-    n_configurations: Annotated[Int, Field(ge=1, le=10_000)] = 5
-    step_min: Annotated[Finite, Field(gt=0.0)] = 200.0
-    step_max: Annotated[Finite, Field(gt=0.0)] = 300.0
-    bound_radius: Annotated[Finite, Field(gt=0.0)] = 600.0
+    n_configurations: Annotated[Int, Field(ge=1, le=MAX_CONFIGURATIONS)] = 5
+    step_min: Annotated[Finite, Field(ge=1.0)] = 200.0
+    step_max: Annotated[Finite, Field(ge=1.0)] = 300.0
+    bound_radius: Annotated[Finite, Field(ge=1.0)] = 600.0
     start: Point = (0.0, 0.0)
 
     @model_validator(mode="after")
@@ -181,7 +212,9 @@ class GeneratorSpec(_Spec):
 class PathSpec(_Spec):
     """``path``: explicit ``configurations`` (C_0 first) or a ``generator``, exactly one."""
 
-    configurations: tuple[ConfigurationSpec, ...] | None = None
+    configurations: (
+        Annotated[tuple[ConfigurationSpec, ...], Field(max_length=MAX_CONFIGURATIONS + 1)] | None
+    ) = None
     generator: GeneratorSpec | None = None
 
     @model_validator(mode="after")
@@ -212,16 +245,20 @@ class PathSpec(_Spec):
 class SensorsSpec(_Spec):
     """``sensors``: mobile sensors available to form tethers."""
 
-    n_sensors: Annotated[Int, Field(ge=0, le=10_000)] = _PLANNER.n_sensors
+    n_sensors: Annotated[Int, Field(ge=0, le=MAX_SENSORS)] = _PLANNER.n_sensors
 
 
 class MotionNoiseSpec(_Spec):
     """``noise.motion`` (:class:`~tetherswarm.models.motion.MotionNoise`), degrees at the edge."""
 
-    k_turn: Annotated[Finite, Field(ge=0.0)] = _MOTION.k_turn
-    sigma_turn0_deg: Annotated[Finite, Field(ge=0.0)] = float(np.rad2deg(_MOTION.sigma_turn0))
-    k_dist: Annotated[Finite, Field(ge=0.0)] = _MOTION.k_dist
-    k_drift_deg_per_m: Annotated[Finite, Field(ge=0.0)] = round(
+    # Physical sense: a turn error at most the turn itself, a distance error at most the
+    # distance, at most 45 degrees of error on any command and half a turn of drift per metre.
+    k_turn: Annotated[Finite, Field(ge=0.0, le=1.0)] = _MOTION.k_turn
+    sigma_turn0_deg: Annotated[Finite, Field(ge=0.0, le=45.0)] = float(
+        np.rad2deg(_MOTION.sigma_turn0)
+    )
+    k_dist: Annotated[Finite, Field(ge=0.0, le=1.0)] = _MOTION.k_dist
+    k_drift_deg_per_m: Annotated[Finite, Field(ge=0.0, le=180.0)] = round(
         float(np.rad2deg(_MOTION.k_drift)) * 1000.0, 9
     )
 
@@ -242,12 +279,24 @@ class MotionNoiseSpec(_Spec):
 class SensingSpec(_Spec):
     """``noise.sensing`` (:class:`~tetherswarm.models.sensing.SensingModel`)."""
 
-    sensing_range: Annotated[Finite, Field(gt=0.0)] = _SENSING.sensing_range
-    var_distance: Annotated[Finite, Field(ge=0.0)] = _SENSING.var_distance
-    var_bearing_deg2: Annotated[Finite, Field(ge=0.0)] = _SENSING.var_bearing_deg2
-    dropout: Annotated[Finite, Field(ge=0.0, lt=1.0)] = _SENSING.dropout
-    outlier_fraction: Annotated[Finite, Field(ge=0.0, lt=1.0)] = _SENSING.outlier_fraction
-    outlier_scale: Annotated[Finite, Field(gt=0.0)] = _SENSING.outlier_scale
+    # Variances bounded away from 0 (the estimators weigh readings by their inverse) and
+    # below a reading as uncertain as the range itself.
+    sensing_range: Annotated[Finite, Field(ge=1.0)] = _SENSING.sensing_range
+    var_distance: Annotated[Finite, Field(ge=1e-4, le=1e6)] = _SENSING.var_distance
+    var_bearing_deg2: Annotated[Finite, Field(ge=1e-4, le=400.0)] = _SENSING.var_bearing_deg2
+    dropout: Annotated[Finite, Field(ge=0.0, le=0.9)] = _SENSING.dropout
+    outlier_fraction: Annotated[Finite, Field(ge=0.0, le=0.5)] = _SENSING.outlier_fraction
+    outlier_scale: Annotated[Finite, Field(ge=1.0, le=1000.0)] = _SENSING.outlier_scale
+
+    @model_validator(mode="after")
+    def _reading_below_range(self) -> SensingSpec:
+        if self.var_distance > self.sensing_range**2:
+            raise PydanticCustomError(
+                "scenario",
+                "var_distance: must be <= sensing_range^2 ({limit}), got {got}",
+                {"limit": _num(self.sensing_range**2), "got": _num(self.var_distance)},
+            )
+        return self
 
     def build(self) -> SensingModel:
         """Build the :class:`SensingModel`."""
@@ -272,9 +321,9 @@ class ControllerSpec(_Spec):
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
         _CONTROLLER.max_sensor_corrections
     )
-    huber_threshold: Annotated[Finite, Field(gt=0.0)] = _LOCALIZER.huber_threshold
-    prior_floor: Annotated[Finite, Field(ge=0.0)] = _LOCALIZER.prior_floor
-    max_iterations: Annotated[Int, Field(ge=1, le=100_000)] = _LOCALIZER.max_iterations
+    huber_threshold: Annotated[Finite, Field(ge=0.5, le=100.0)] = _LOCALIZER.huber_threshold
+    prior_floor: Annotated[Finite, Field(ge=1e-3, le=1e4)] = _LOCALIZER.prior_floor
+    max_iterations: Annotated[Int, Field(ge=1, le=10_000)] = _LOCALIZER.max_iterations
 
     def build(self) -> ControllerParams:
         """Build the :class:`ControllerParams` with its :class:`LocalizerParams`."""
@@ -297,13 +346,16 @@ class ControllerSpec(_Spec):
 class PlannerSpec(_Spec):
     """``planner`` (:class:`~tetherswarm.planning.types.PlannerParams` less range and sensors)."""
 
-    safety_factor: Annotated[Finite, Field(ge=1.0)] = _PLANNER.safety_factor
-    clearance: Annotated[Finite, Field(ge=0.0)] = _PLANNER.clearance
+    # Nodes at most a tenth of the sensing range apart is already a tight chain.
+    safety_factor: Annotated[Finite, Field(ge=1.0, le=10.0)] = _PLANNER.safety_factor
+    clearance: Annotated[Finite, Field(ge=0.0, le=1e5)] = _PLANNER.clearance
     path_method: Literal["visibility", "rrtstar"] = _PLANNER.path_method
     connectivity_search: Literal["auto", "exhaustive", "tabu"] = _PLANNER.connectivity_search
     allocation: Literal["exact", "ga"] = _PLANNER.allocation
-    delta_overrides: dict[Str, Annotated[Finite, Field(gt=0.0)]] = Field(default_factory=dict)
-    seed: Annotated[Int, Field(ge=0)] | None = None
+    delta_overrides: dict[Name, Annotated[Finite, Field(ge=1e-6, le=10.0)]] = Field(
+        default_factory=dict
+    )
+    seed: Seed | None = None
 
 
 class EventSpec(_Spec):
@@ -320,7 +372,7 @@ class EventSpec(_Spec):
     @field_validator("member")
     @classmethod
     def _sensor_name(cls, value: str) -> str:
-        if not re.fullmatch(r"S[1-9][0-9]*", value):
+        if not re.fullmatch(r"S[1-9][0-9]{0,4}", value):
             raise PydanticCustomError(
                 "scenario", "must name a sensor like 'S3', got {got}", {"got": _show(value)}
             )
@@ -336,9 +388,9 @@ class FaultsSpec(_Spec):
 class Scenario(_Spec):
     """A validated scenario file (frozen). Build its run set-up with :meth:`setup`."""
 
-    name: Annotated[Str, Field(min_length=1)] = "scenario"
-    description: Str = ""
-    seed: Annotated[Int, Field(ge=0)] = 0
+    name: Annotated[Name, Field(min_length=1)] = "scenario"
+    description: Annotated[Str, Field(max_length=MAX_DESCRIPTION)] = ""
+    seed: Seed = 0
     runs: Annotated[Int, Field(ge=1, le=10_000_000)] = 100
     world: WorldSpec
     swarm: SwarmSpec = Field(default_factory=SwarmSpec)
