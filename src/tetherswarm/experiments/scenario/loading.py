@@ -152,8 +152,8 @@ def scenario_from_text(
         raise ScenarioFileError(source, ["the file is empty"])
     errors: list[str] = []
     try:
-        data = yamlio.load(text)
-        errors.extend(_duplicate_keys(yamlio.compose(text)))
+        data, root = yamlio.load_with_node(text)
+        errors.extend(_duplicate_keys(root))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         reason = exc.problem or exc.context or "invalid YAML"

@@ -24,39 +24,64 @@ class ExactLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` with YAML 1.2 core-schema booleans, integers and floats."""
 
 
-ExactLoader.yaml_implicit_resolvers = {
-    first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _INT, _FLOAT)]
-    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
-}
-ExactLoader.add_implicit_resolver(
-    _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
-)
-ExactLoader.add_implicit_resolver(_INT, re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789"))
-ExactLoader.add_implicit_resolver(
-    _FLOAT,
-    re.compile(
-        r"^(?:[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
-        r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
-    ),
-    list("-+0123456789."),
-)
+_FastBase: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
-def _decimal_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int:
+class _FastExactLoader(_FastBase):
+    """:class:`ExactLoader` on libyaml's parser, when PyYAML has it (20x faster)."""
+
+
+def _decimal_int(loader: Any, node: yaml.ScalarNode) -> int:
     return int(str(loader.construct_scalar(node)), 10)  # "010" is ten, not eight
 
 
-ExactLoader.add_constructor(_INT, _decimal_int)
+for _cls in (ExactLoader, _FastExactLoader):
+    _cls.yaml_implicit_resolvers = {
+        first: [(tag, rx) for tag, rx in resolvers if tag not in (_BOOL, _INT, _FLOAT)]
+        for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    _cls.add_implicit_resolver(
+        _BOOL, re.compile(r"^(?:true|True|TRUE|false|False|FALSE)$"), list("tTfF")
+    )
+    _cls.add_implicit_resolver(_INT, re.compile(r"^[-+]?[0-9]+$"), list("-+0123456789"))
+    _cls.add_implicit_resolver(
+        _FLOAT,
+        re.compile(
+            r"^(?:[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?"
+            r"|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"
+        ),
+        list("-+0123456789."),
+    )
+    _cls.add_constructor(_INT, _decimal_int)
+
+
+def _parse(loader_class: Any, text: str) -> tuple[Any, yaml.Node | None]:
+    loader = loader_class(text)
+    try:
+        node = loader.get_single_node()
+        data = loader.construct_document(node) if node is not None else None
+    finally:
+        loader.dispose()
+    return data, node
+
+
+def load_with_node(text: str) -> tuple[Any, yaml.Node | None]:
+    """Parse YAML text once: its data and its node graph (for the duplicate-key check).
+
+    libyaml's parser reads valid files; a file it refuses is parsed again by PyYAML's own,
+    whose messages (and line numbers) are the ones reported.
+    """
+    if _FastExactLoader is not ExactLoader:
+        try:
+            return _parse(_FastExactLoader, text)
+        except (yaml.YAMLError, RecursionError, ValueError, OverflowError):
+            pass
+    return _parse(ExactLoader, text)
 
 
 def load(text: str) -> Any:
     """Parse YAML text with :class:`ExactLoader`."""
-    return yaml.load(text, Loader=ExactLoader)
-
-
-def compose(text: str) -> yaml.Node | None:
-    """Compose YAML text into its node graph with :class:`ExactLoader`."""
-    return yaml.compose(text, Loader=ExactLoader)
+    return load_with_node(text)[0]
 
 
 _SEXAGESIMAL = re.compile(r"[-+]?[0-9][0-9_]*(?::[0-5]?[0-9])+(?:\.[0-9_]*)?")
