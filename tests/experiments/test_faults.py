@@ -147,7 +147,9 @@ def test_score_rows_success_and_aborted_runs() -> None:
     assert aborted[-1].metrics["success"] == 0.0 and aborted[-1].metrics["aborted"] == 1.0
 
 
-def test_faults_study_is_registered_with_the_cli(capsys: pytest.CaptureFixture[str]) -> None:
+def test_faults_study_is_registered_with_the_cli(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
     study = get_study("faults", "tetherswarm.experiments.faults")
     assert study.module == "tetherswarm.experiments.faults"
     prepared = study.prepare(StudyOptions(runs=2, seed=3))
@@ -155,9 +157,10 @@ def test_faults_study_is_registered_with_the_cli(capsys: pytest.CaptureFixture[s
     assert prepared.runs == 2 and prepared.seed == 3
     with pytest.raises(Exception, match="--scenario is not supported"):
         study.prepare(StudyOptions(scenario="x.yaml"))
-    # The command line finds it (it fails on --runs only after looking the study up).
-    assert main(["experiment", "faults", "--runs", "0"]) == 2
-    assert "--runs: must be >= 1" in capsys.readouterr().err
+    # The command line finds it and prepares it (a dry run: nothing computed).
+    assert main(["experiment", "faults", "--runs", "2", "--dry-run", "--out", str(tmp_path)]) == 0
+    assert "dry run: faults, 2 trials (seed 7)" in capsys.readouterr().out
+    assert not list(tmp_path.iterdir())
 
 
 def test_one_trial_compares_the_search_with_no_search_on_a_switch_failure() -> None:
