@@ -16,7 +16,6 @@ from tetherswarm.experiments.monte_carlo import (
     Study,
     StudyOptions,
     TrialFailed,
-    mean_ci,
     replay_trial,
     rows_as_json,
     run_study,
@@ -28,21 +27,6 @@ from tetherswarm.experiments.studies import STUDIES
 
 # a1-length is the cheapest registered study (no planner, no controller): ~0.05 s a trial.
 STUDY = "a1-length"
-
-
-@pytest.mark.parametrize("level", [0.9, 0.95, 0.99])
-@pytest.mark.parametrize("n", [2, 5, 40])
-def test_confidence_interval_matches_scipy(level, n):
-    x = np.random.default_rng(n).gamma(2.0, 3.0, n)
-    mean, std, lo, hi = mean_ci(x, level)
-    ref = stats.t.interval(level, n - 1, loc=x.mean(), scale=stats.sem(x))
-    assert mean == pytest.approx(x.mean(), rel=1e-12)
-    assert std == pytest.approx(np.std(x, ddof=1), rel=1e-12)
-    assert (lo, hi) == pytest.approx(ref, rel=1e-12)
-
-
-def test_confidence_interval_of_one_sample_is_undefined():
-    assert mean_ci([4.0]) == (4.0, None, None, None)
 
 
 def test_summary_groups_by_strategy_configuration_metric_and_skips_undefined():
@@ -58,8 +42,10 @@ def test_summary_groups_by_strategy_configuration_metric_and_skips_undefined():
         ("b", None, "e", 1),
     ]
     assert out[0]["mean"] == 2.0 and out[0]["std"] == pytest.approx(np.sqrt(2.0))
-    lo, hi = stats.t.interval(0.99, 1, loc=2.0, scale=1.0)
-    assert out[0]["ci99"] == pytest.approx([lo, hi])
+    # A non-negative metric: Student t on the log scale, h = t * std / (mean sqrt(n)).
+    h = stats.t.ppf(0.995, 1) * np.sqrt(2.0) / (2.0 * np.sqrt(2.0))
+    assert out[0]["ci99"] == pytest.approx([2.0 * np.exp(-h), 2.0 * np.exp(h)])
+    assert out[0]["interval"] == "log-t"
     assert out[1]["ci99"] is None and out[2]["std"] is None
 
 

@@ -39,7 +39,8 @@ def test_table1_summary_has_the_paper_format_and_both_estimators(table1):
     assert (table1["experiment"], table1["runs"], table1["seed"]) == ("table1", 3, 3)
     assert all(ROW_KEYS <= set(r) for r in table1["rows"])
     p_m = {r["strategy"]: r for r in _rows(table1, metric="p_m", configuration=None)}
-    assert set(p_m) == {"open_loop", "tether:paper", "tether:joint"}
+    assert set(p_m) == {"open_loop", "tether:paper", "tether:joint", "inchworm:paper",
+                        "inchworm:joint"}  # fmt: skip
     for r in p_m.values():
         assert r["n"] == 3
         lo, hi = r["ci99"]
@@ -47,6 +48,12 @@ def test_table1_summary_has_the_paper_format_and_both_estimators(table1):
     rows = table1["table1"]
     assert rows["open_loop"]["paper"] == {"mean": 0.659, "std": 0.436, "ci99": [0.608, 0.709]}
     assert 0.0 <= rows["tether:paper"]["tether_connected_fraction"] <= 1.0
+    assert "paper" not in rows["inchworm:paper"]  # the paper's Table I has no such row
+    paired = {(d["a"], d["b"]): d for d in table1["paired"]}
+    assert set(paired) == {("inchworm:paper", "tether:paper"), ("inchworm:joint", "tether:joint"),
+                           ("inchworm:paper", "open_loop"), ("inchworm:joint", "open_loop")}
+    d = paired[("inchworm:paper", "open_loop")]
+    assert d["n"] == 3 and d["ci"][0] <= d["mean_difference"] <= d["ci"][1]
 
 
 def test_closed_loop_beats_open_loop_on_every_path(tmp_path):
@@ -175,3 +182,38 @@ def test_fig8_figure_draws_the_summary_means():
     line = ax.lines[0]
     assert np.allclose(line.get_xdata(), [0, 1, 2])
     assert np.allclose(line.get_ydata(), [30.0, 9.0, 8.0])
+
+
+def _assert_intervals_in_range(summary):
+    from tetherswarm.experiments.statistics import metric_range
+
+    checked = 0
+    for r in summary["rows"]:
+        assert r["interval"] in ("wilson", "log-t"), r
+        if r["ci99"] is None:
+            continue
+        lo, hi = r["ci99"]
+        low, high = (0.0, 1.0) if metric_range(r["metric"]) == "fraction" else (0.0, np.inf)
+        assert low <= lo <= r["mean"] <= hi <= high, r
+        checked += 1
+    assert checked > 0
+
+
+def test_no_interval_of_a_table1_or_a1_summary_leaves_its_metric_range(table1, landmark):
+    # Student-t intervals gave p_m [-0.028, 0.067] and tether_connected [0.69, 1.15].
+    _assert_intervals_in_range(table1)
+    _assert_intervals_in_range(landmark)
+
+
+def test_summary_records_its_format_and_the_software_versions(table1):
+    import platform
+
+    import scipy
+
+    import tetherswarm
+
+    assert table1["format"] == "tetherswarm.summary/2"
+    v = table1["versions"]
+    assert v["python"] == platform.python_version()
+    assert (v["numpy"], v["scipy"]) == (np.__version__, scipy.__version__)
+    assert v["tetherswarm"].startswith(tetherswarm.__version__)

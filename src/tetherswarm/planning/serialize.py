@@ -60,12 +60,32 @@ def world_to_dict(world: World) -> dict[str, Any]:
     }
 
 
+def world_from_dict(w: dict[str, Any]) -> World:
+    """Inverse of :func:`world_to_dict`."""
+    return World(
+        bounds=tuple(float(b) for b in w["bounds"]),  # type: ignore[arg-type]
+        landmarks=tuple(
+            Landmark(
+                lm["id"],
+                np.asarray(lm["position"], dtype=float),
+                float(lm.get("variance_scale", 1.0)),
+            )
+            for lm in w["landmarks"]
+        ),
+        obstacles=tuple(
+            Obstacle(np.asarray(o["vertices"], dtype=float), bool(o["known"]), o.get("name", ""))
+            for o in w["obstacles"]
+        ),
+    )
+
+
 def plan_to_dict(plan: Plan) -> dict[str, Any]:
     """Return the ``plan.json`` content of a plan (JSON-ready; ``inf``/``nan`` as null).
 
     Keys: ``format``, ``world``, ``params``, ``configurations``, ``tethers`` (execution
     order), ``sensor_paths`` (eq. 5 waypoints per sensor), ``sensor_legs`` (obstacle-free
-    polylines between waypoints), ``allocation_objective`` (eq. 4) and ``formation_cost``.
+    polylines between waypoints), ``allocation_objective`` (eq. 4), ``allocation_method``,
+    ``allocation_lower_bound``, ``allocation_gap`` and ``formation_cost``.
     """
     p = plan.params
     n_S = plan.sensor_paths.shape[0]
@@ -112,6 +132,9 @@ def plan_to_dict(plan: Plan) -> dict[str, Any]:
             sensor_id(s): [_xy(leg) for leg in plan.sensor_legs[s]] for s in range(n_S)
         },
         "allocation_objective": _num(plan.allocation_objective),
+        "allocation_method": plan.allocation_method,
+        "allocation_lower_bound": _num(plan.allocation_lower_bound),
+        "allocation_gap": _num(plan.allocation_gap),
         "formation_cost": _num(plan.formation_cost),
     }
 
@@ -130,22 +153,7 @@ def plan_from_dict(data: dict[str, Any]) -> Plan:
     """
     if data.get("format") != FORMAT:
         raise ValueError(f"not a {FORMAT} document (format: {data.get('format')!r})")
-    w = data["world"]
-    world = World(
-        bounds=tuple(float(b) for b in w["bounds"]),  # type: ignore[arg-type]
-        landmarks=tuple(
-            Landmark(
-                lm["id"],
-                np.asarray(lm["position"], dtype=float),
-                float(lm.get("variance_scale", 1.0)),
-            )
-            for lm in w["landmarks"]
-        ),
-        obstacles=tuple(
-            Obstacle(np.asarray(o["vertices"], dtype=float), bool(o["known"]), o.get("name", ""))
-            for o in w["obstacles"]
-        ),
-    )
+    world = world_from_dict(data["world"])
     pp = data["params"]
     params = PlannerParams(
         sensing_range=float(pp["sensing_range"]),
@@ -204,4 +212,6 @@ def plan_from_dict(data: dict[str, Any]) -> Plan:
         sensor_legs=legs,
         allocation_objective=_float(data.get("allocation_objective")),
         formation_cost=_float(data.get("formation_cost")),
+        allocation_method=str(data.get("allocation_method", "")),
+        allocation_lower_bound=_float(data.get("allocation_lower_bound")),
     )
