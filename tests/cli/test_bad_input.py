@@ -105,6 +105,9 @@ CASES = [
     ("unknown-scenario", ["run", "no-such-scenario", "--out", "{tmp}/u"],
      "error: no-such-scenario: no such file"),
     ("nul-in-name", ["validate", "a\0b"], "cannot be read (a NUL byte in the name)"),
+    ("plan-dev-zero", ["run", "fig8", "--plan", "/dev/zero", "--out", "{tmp}/p"],
+     "error: --plan /dev/zero: not a regular file"),
+    ("plot-dev-zero", ["plot", "/dev/zero"], "error: /dev/zero: no such file"),
 ]  # fmt: skip
 
 

@@ -116,6 +116,43 @@ def check_output_file(path: Path, option: str, *, formats: Sequence[str] | None 
     _check_writable_dir(_nearest_existing(resolved.parent), option, path)
 
 
+#: Largest input file (``plan.json``, ``result.json``) read [bytes].
+MAX_INPUT_BYTES = 200_000_000
+
+
+def read_input_file(path: Path, option: str, max_bytes: int = MAX_INPUT_BYTES) -> bytes:
+    """Read a regular file of at most ``max_bytes`` (never a device, FIFO or socket).
+
+    Opened without blocking (a FIFO does not hang), checked on the open descriptor, and read
+    only up to the cap plus one byte (``/dev/zero`` cannot fill memory).
+    """
+    import stat
+
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise ArgumentError(f"{option} {path}: {exc.strerror or exc}") from None
+    except ValueError:
+        raise ArgumentError(f"{option}: a NUL byte in the file name") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            raise ArgumentError(f"{option} {path}: not a regular file")
+        chunks: list[bytes] = []
+        size = 0
+        while size <= max_bytes:
+            chunk = os.read(fd, min(1 << 20, max_bytes + 1 - size))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        if size > max_bytes:
+            raise ArgumentError(f"{option} {path}: larger than {max_bytes} bytes")
+        return b"".join(chunks)
+    finally:
+        os.close(fd)
+
+
 #: ``scheme://host:port`` (or ``host:port``) of a Dask scheduler.
 _ADDRESS = re.compile(
     r"(?:(?P<scheme>tcp|tls|ws|wss|inproc|ucx)://)?"

@@ -31,12 +31,15 @@ def plot(
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print nothing but errors.")] = False,
 ) -> None:
     """Redraw final.png, errors.png and run.gif from a saved result.json."""
+    from tetherswarm.cli.checks import check_output_dir, read_input_file
     from tetherswarm.cli.run import write_pictures
     from tetherswarm.experiments.result_files import read_result
 
     if not result.is_file():
         raise fail(f"{result}: no such file")
+    read_input_file(result, "plot")  # a regular file within the size cap
     target = result.parent / "plots" if out is None else out
+    check_output_dir(target, "--out")
     loaded = read_result(result)
     animate = animate and bool(loaded.frames)
     names = ["final.png", "errors.png", *(["run.gif"] if animate else [])]

@@ -177,10 +177,12 @@ def check_plan(plan: Plan, setup: Any, path: Path) -> None:
 
 def load_plan(path: Path) -> tuple[Plan, str]:
     """Read a ``plan.json`` (exit 2 with the reason if it is not one)."""
+    from tetherswarm.cli.checks import read_input_file
     from tetherswarm.planning.serialize import plan_from_dict
 
+    raw = read_input_file(path, "--plan")
     try:
-        text = path.read_text()
+        text = raw.decode("utf-8")
         return plan_from_dict(json.loads(text)), text
     except OSError as exc:
         raise fail(f"--plan {path}: {exc.strerror or exc}") from None
