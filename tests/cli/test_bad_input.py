@@ -275,7 +275,7 @@ def test_hostile_files_exit_2_under_a_memory_limit(tmp_path: Path) -> None:
 
 
 # --- the limits are wide enough -----------------------------------------------------------
-def test_limits_admit_a_10000_robot_scenario_and_a_crowded_random_world() -> None:
+def test_limits_admit_a_10000_robot_scenario_and_every_generated_world() -> None:
     import numpy as np
 
     side = 100  # a 100 x 100 grid, 20 mm apart: connected at the default 200 mm range
@@ -294,18 +294,15 @@ def test_limits_admit_a_10000_robot_scenario_and_a_crowded_random_world() -> Non
     from tetherswarm.experiments.scenario import MAX_FILE_BYTES
 
     assert len(json.dumps(big)) <= MAX_FILE_BYTES  # it fits a scenario file, too
-    rng = np.random.default_rng(3)
-    obstacles = []
-    for k in range(25):  # 25 random convex 12-gons, clear of the path's disc
-        a = 2 * math.pi * k / 25
-        centre = 2400 * np.array([math.cos(a), math.sin(a)])
-        angles = np.sort(rng.uniform(0, 2 * math.pi, 12))
-        obstacles.append({"vertices": (centre + 150 * np.c_[np.cos(angles), np.sin(angles)])
-                          .round(3).tolist()})  # fmt: skip
-    crowded = {
-        "world": {"bounds": [-3000, -3000, 3000, 3000], "obstacles": obstacles},
-        "swarm": {"n_robots": 50},  # default radius 75 mm, spacing 25 mm: crowded, allowed
-        "path": {"generator": {"n_configurations": 12, "bound_radius": 1500}},
-        "sensors": {"n_sensors": 12},
-    }
-    assert scenario_from_data(crowded).n_configurations == 12
+    # Every world the random-world generator draws (up to 25 obstacles, 50 robots, 12
+    # configurations) passes the limits too.
+    from tetherswarm.experiments.worlds import WorldRanges, draw_geometry
+
+    most = [0, 0, 0]
+    for index in range(16):
+        data, _, _ = draw_geometry(index, seed=0, ranges=WorldRanges())
+        data.setdefault("sensors", {})["n_sensors"] = WorldRanges().max_sensors
+        sc = scenario_from_data(data, source=f"world {index}")
+        most = [max(most[0], len(sc.world.obstacles)), max(most[1], sc.swarm.n_robots),
+                max(most[2], sc.n_configurations)]  # fmt: skip
+    assert most[0] >= 20 and most[1] >= 40  # the family's large end was drawn
