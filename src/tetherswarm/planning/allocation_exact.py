@@ -129,8 +129,8 @@ def allowed_moves(
 def optimality_gap(objective: float, lower_bound: float) -> float:
     """``objective / lower_bound - 1``; 0 if they are equal, nan if the bound is unknown.
 
-    >>> optimality_gap(110.0, 100.0) == 0.1, optimality_gap(5.0, 5.0)
-    (True, 0.0)
+    >>> round(optimality_gap(110.0, 100.0), 12), optimality_gap(5.0, 5.0)
+    (0.1, 0.0)
     """
     if not np.isfinite(lower_bound) or not np.isfinite(objective):
         return float("nan")
