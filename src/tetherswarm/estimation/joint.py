@@ -1116,12 +1116,14 @@ def localize_joint(
     sensing: SensingModel,
     params: LocalizerParams,
     members: ArrayLike | None = None,
+    X_start: ArrayLike | None = None,
 ) -> Estimate:
     """Joint MAP estimate of all participating poses; see the module docstring.
 
     Members with no measurement path to the home base or a landmark still get their MAP
     pose given their prior and the readings among them, but are flagged
-    ``localized=False``. Non-participants are returned unchanged.
+    ``localized=False``. Non-participants are returned unchanged. ``X_start (n, 3)``:
+    where the solver starts (default the prior's poses); the problem is the same.
     """
     n = len(prior.X_GM)
     prep = prepare(measurements, n, world, sensing, members)
@@ -1130,7 +1132,7 @@ def localize_joint(
     free = np.ones(m, dtype=bool)
     if prep.home >= 0:
         free[prep.home] = False
-    X0 = prior.X_GM[part].copy()
+    X0 = (prior.X_GM if X_start is None else np.asarray(X_start, dtype=float))[part].copy()
     if prep.home >= 0:
         X0[prep.home] = 0.0
     fidx = np.flatnonzero(free)

@@ -8,11 +8,15 @@ of DESIGN.md).
 
 from __future__ import annotations
 
+from dataclasses import replace
+from typing import Literal
+
 import numpy as np
 from numpy.typing import ArrayLike
 
-from tetherswarm.control.interfaces import Measurements
+from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.estimation.integrity import IntegrityParams, IntegrityReport, check
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
@@ -79,3 +83,102 @@ def localize(
 
         return localize_paper(measurements, prior, world, sensing, params, members)
     raise ValueError(f"LocalizerParams.method: must be 'paper' or 'joint', got {params.method!r}")
+
+
+def _solve(
+    measurements: Measurements,
+    prior: Belief,
+    world: World,
+    sensing: SensingModel,
+    params: LocalizerParams,
+    members: ArrayLike | None,
+    X_start: ArrayLike | None,
+) -> Estimate:
+    if X_start is None or params.divide_and_conquer:
+        return localize(measurements, prior, world, sensing, params, members=members)
+    from tetherswarm.estimation.joint import localize_joint
+
+    return localize_joint(measurements, prior, world, sensing, params, members, X_start)
+
+
+def localize_checked(
+    measurements: Measurements,
+    prior: Belief,
+    world: World,
+    sensing: SensingModel,
+    params: LocalizerParams | None = None,
+    integrity: IntegrityParams | None = None,
+    *,
+    members: ArrayLike | None = None,
+    seed: int = 0,
+) -> Estimate:
+    """:func:`localize`, tested for consistency and re-solved when the test fails.
+
+    The solution is tested against its readings and prior
+    (:func:`~tetherswarm.estimation.integrity.check`). A failing one is never returned
+    as if it were good: the problem is solved again from other starts and with other
+    methods — the other estimator, a robust (Huber) loss with outlier rejection, the joint
+    solver started from the other estimator's solution, from the last fix, and from two
+    perturbations of the dead-reckoned belief drawn (with ``seed``) from its covariance —
+    and the best solution that passes is kept. If none passes, the members the best one
+    names are left out (they keep their prior, ``localized`` False) and the others are
+    localized without their readings; the report then lists them in ``failed``
+    (``integrity.ok`` False) so the caller can say so.
+
+    Returns
+    -------
+    Estimate
+        With :attr:`~tetherswarm.estimation.types.Estimate.integrity` set; its ``source``
+        names the attempt kept.
+    """
+    params = LocalizerParams() if params is None else params
+    integrity = IntegrityParams() if integrity is None else integrity
+
+    def attempt(lp: LocalizerParams, X_start: ArrayLike | None, source: str,
+                who: ArrayLike | None = members) -> tuple[Estimate, IntegrityReport]:  # fmt: skip
+        est = _solve(measurements, prior, world, sensing, lp, who, X_start)
+        rep = check(est, measurements, prior, world, sensing, lp, integrity,
+                    members=None if who is None else np.asarray(who, dtype=np.int64))  # fmt: skip
+        return est, replace(rep, source=source)
+
+    est, rep = attempt(params, None, "primary")
+    if rep.ok or not integrity.resolve:
+        return replace(est, integrity=rep)
+    tried = [(est, rep)]
+    other: Literal["paper", "joint"] = "joint" if params.method == "paper" else "paper"
+    lp_other = replace(params, method=other)
+    est_other, rep_other = attempt(lp_other, None, other)
+    tried.append((est_other, rep_other))
+    lp_joint = replace(params, method="joint")
+    lp_robust = replace(lp_joint, robust=True)
+    paper_X = est.X_GM if params.method == "paper" else est_other.X_GM
+    starts: list[tuple[LocalizerParams, ArrayLike | None, str]] = [
+        (replace(params, robust=True), None, "robust"),
+        (lp_joint, paper_X, "joint from paper"),
+        (lp_robust, paper_X, "robust joint from paper"),
+    ]
+    if prior.fix is not None:
+        X_fix = prior.X_GM.copy()
+        X_fix[prior.fix.members] = prior.fix.X_GM
+        starts.append((lp_robust, X_fix, "robust joint from the last fix"))
+    rng = np.random.default_rng(seed)
+    sd = np.sqrt(np.maximum(np.diagonal(prior.cov, axis1=1, axis2=2), 0.0))
+    for k in range(2):
+        X_pert = prior.X_GM + sd * rng.standard_normal(prior.X_GM.shape)
+        X_pert[HOME] = 0.0
+        starts.append((lp_robust, X_pert, f"robust joint from perturbation {k + 1}"))
+    for lp, X_start, source in starts:
+        tried.append(attempt(lp, X_start, source))
+    passing = [(e, r) for e, r in tried if r.ok]
+    if passing:
+        e, r = min(passing, key=lambda er: er[1].chi2_total / er[1].threshold_total)
+        return replace(e, integrity=r)
+    e, r = min(tried, key=lambda er: er[1].score)
+    failing = r.failed
+    n = len(prior.X_GM)
+    base = np.arange(n) if members is None else np.asarray(members, dtype=np.int64)
+    keep = np.setdiff1d(base, failing)
+    lp_best = params if r.source == "primary" else (lp_other if r.source == other else lp_robust)
+    e2, r2 = attempt(lp_best, None, f"{r.source}, without {len(failing)} member(s)", keep)
+    failed = np.union1d(failing, r2.failed).astype(np.int64)
+    return replace(e2, integrity=replace(r2, failed=failed))

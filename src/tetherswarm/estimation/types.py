@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from tetherswarm.estimation.integrity import IntegrityReport
 
 FloatArray = NDArray[np.float64]
 
@@ -105,6 +108,9 @@ class Estimate:
         small enough to keep it dense (:data:`~tetherswarm.estimation.joint.FIX_LIMIT`).
         ``Belief.replace`` keeps it, so the next localization's prior is joint, not member
         by member. None from the other estimators.
+    integrity : IntegrityReport, optional
+        The consistency test of this solution against its readings and prior
+        (:func:`~tetherswarm.estimation.integrity.check`), when it was made.
     """
 
     X_GM: FloatArray
@@ -114,3 +120,4 @@ class Estimate:
     iterations: int
     info_members: NDArray[np.int64] | None = None
     info: FloatArray | None = None
+    integrity: IntegrityReport | None = None
