@@ -6,12 +6,13 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from tests.estimation.teams import grid_team
 
 from tetherswarm.estimation.integrity import IntegrityParams, check, position_bound
 from tetherswarm.estimation.localization import localize, localize_checked
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.models.sensing import SensingModel
+
+from .teams import grid_team
 
 
 @pytest.mark.parametrize("method", ["paper", "joint"])

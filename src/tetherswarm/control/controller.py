@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from tetherswarm.control.interfaces import HOME, Roster, SwarmIO
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.control.recovery import IntegrityMonitor, check_lost, recover, robot_bounds
 from tetherswarm.control.stages import Team, closed_loop, place_tether, tether_chain
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
@@ -101,27 +102,46 @@ def _configuration(
     """Run the three stages of ``C_i``; return ``(new plan or None, C_i completed)``."""
     roster = team.roster
     p_GR_des = configurations[i].p_GR
+    monitor = team.on_estimate if isinstance(team.on_estimate, IntegrityMonitor) else None
+
+    def stage(name: str) -> None:
+        if monitor is not None:
+            monitor.configuration, monitor.stage = i, name
+
     indices = plan.tether_indices(i)
     final = [t for t in indices if plan.tethers[t].kind == "final"]
     if len(final) != 1:
         raise ValueError(f"plan: configuration {i} needs exactly one final tether")
     for t in indices:
         if plan.tethers[t].kind == "intermediate":
+            stage("tether")
             place_tether(team, plan, t, configuration=i, stage="tether")
             halted = team.halted
             new = _consult(team, replan)
             if new is not None or halted:  # a halted placement restarts (on the same plan)
                 return new if new is not None else plan, False
+    stage("initial")
     place_tether(team, plan, final[0], configuration=i, stage="initial", p_GR_goal=p_GR_des)
     halted = team.halted
     new = _consult(team, replan)
     if new is not None or halted:
         return new if new is not None else plan, False
     tether = plan.tethers[final[0]]
-    closed_loop(
-        team, i, p_GR_des,
-        connectivity_point=tether.connectivity_point, chain=tether_chain(tether, roster),
-    )  # fmt: skip
+    stage("correction")
+    chain = tether_chain(tether, roster)
+    closed_loop(team, i, p_GR_des, connectivity_point=tether.connectivity_point, chain=chain)
+    integrity = team.params.integrity
+    if monitor is not None and integrity is not None:
+        lost = check_lost(team, monitor, integrity)
+        if lost:
+            stage("recovery")
+            remaining = recover(team, monitor, lost, integrity)
+            if len(remaining) < len(lost):  # some came back: Algorithm 1 again
+                stage("correction")
+                closed_loop(team, i, p_GR_des, connectivity_point=tether.connectivity_point,
+                            chain=chain)  # fmt: skip
+            team.log.abandoned.extend(m for m in remaining if m not in team.log.abandoned)
+    team.log.configuration(i).bound95 = robot_bounds(team).tolist()
     return _consult(team, replan), True
 
 
@@ -188,6 +208,8 @@ def run_tether_strategy(
     log = RunLog("tether")
     team = Team(io, belief, motion, sensing, params, log, plan.world, on_checkpoint,
                 face_first=face_first)  # fmt: skip
+    if params.integrity is not None:
+        team.on_estimate = IntegrityMonitor(team)
     i = 1
     replans = 0
     try:

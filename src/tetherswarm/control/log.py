@@ -19,6 +19,9 @@ FloatArray = NDArray[np.float64]
 
 CheckpointStage = Literal["initial", "correction", "tether"]
 
+#: Events by which a closed-loop run says it does not know where members are.
+INTEGRITY_EVENTS = frozenset({"localization_inconsistent", "member_lost"})
+
 
 @dataclass(frozen=True, eq=False)
 class Checkpoint:
@@ -65,8 +68,10 @@ class Event:
     ----------
     kind : str
         ``"failed_switch"`` (after the tether-motion stage no member measures the new
-        connectivity point), ``"obstacle_revealed"``, ``"member_lost"``, ``"contact"``,
-        ``"replanned"``.
+        connectivity point), ``"obstacle_revealed"``, ``"member_lost"`` (a member stopped
+        responding, or — integrity — no reading reaches a robot after a stage or its 95 %
+        bound exceeds the threshold), ``"localization_inconsistent"`` (no solution of a
+        localization passed its consistency test), ``"contact"``, ``"replanned"``.
     configuration : int
         Configuration being executed.
     stage : str
@@ -76,7 +81,9 @@ class Event:
     detail : str
         Human-readable detail.
     recovered : bool or None
-        For ``"failed_switch"``: whether the sensor corrections (IV.C (i)) recovered it.
+        For ``"failed_switch"``: whether the sensor corrections (IV.C (i)) recovered it;
+        for the integrity events (:data:`INTEGRITY_EVENTS`): False while unresolved, True
+        once every member named passed a consistent, anchored localization again.
     """
 
     kind: str
@@ -165,6 +172,13 @@ class ConfigurationLog:
     X_GR_est : (n_R, 3) ndarray
         Final belief of the robots.
     placements : list of PlacementRecord
+    bound95 : list of float
+        Each robot's 95 % position bound [mm] from the final belief's covariance
+        (:func:`~tetherswarm.estimation.integrity.position_bound`); empty without one.
+    integrity : dict
+        Consistency tests of the localizations made for ``C_i``: ``localizations``,
+        ``resolved`` (failed, then re-solved consistently), ``inconsistent`` (no solution
+        passed), ``worst`` (largest statistic over its threshold).
     """
 
     index: int
@@ -174,11 +188,15 @@ class ConfigurationLog:
     corrections: int = 0
     X_GR_est: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     placements: list[PlacementRecord] = field(default_factory=list)
+    bound95: list[float] = field(default_factory=list)
+    integrity: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
         return {
             "index": self.index,
+            "bound95": [float(b) for b in self.bound95],
+            "integrity": dict(self.integrity),
             "connectivity_point": self.connectivity_point,
             "chain": list(self.chain),
             "e_m_hat": [float(e) for e in self.e_m_hat],
@@ -209,6 +227,9 @@ class RunLog:
         Wall-clock seconds spent in ``simulation`` (execute), ``sensing`` and
         ``localization``; not part of :meth:`to_dict` unless asked, since it is not
         reproducible.
+    abandoned : list of int
+        Robots the controller gave up on (a lost member whose recovery failed); the run went
+        on without them (they are still scored).
     """
 
     strategy: str
@@ -222,6 +243,12 @@ class RunLog:
     timings: dict[str, float] = field(
         default_factory=lambda: {"simulation": 0.0, "sensing": 0.0, "localization": 0.0}
     )
+    abandoned: list[int] = field(default_factory=list)
+
+    @property
+    def unresolved(self) -> list[Event]:
+        """Integrity events not resolved by the end of the run."""
+        return [e for e in self.events if e.kind in INTEGRITY_EVENTS and e.recovered is False]
 
     def configuration(self, index: int) -> ConfigurationLog:
         """Return the record of configuration ``index`` (created on first use)."""
@@ -242,6 +269,8 @@ class RunLog:
             "n_execute": self.n_execute,
             "n_sense": self.n_sense,
             "n_localize": self.n_localize,
+            "abandoned": list(self.abandoned),
+            "unresolved_events": len(self.unresolved),
         }
         if self.belief is not None:
             out["belief_X_GM"] = self.belief.X_GM.tolist()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 
 
@@ -24,6 +25,9 @@ class ControllerParams:
         correction against the stationary team). ``False``: purely open-loop placement.
     max_sensor_corrections : int
         Corrective steps of sensors that lost their predecessor, per stage.
+    integrity : IntegrityParams or None
+        Consistency tests of every localization, their re-solve, and the lost-member
+        checks of the tether strategy; None: off (the estimates are used untested).
     """
 
     max_error: float = 1.0
@@ -31,3 +35,4 @@ class ControllerParams:
     localizer: LocalizerParams = field(default_factory=LocalizerParams)
     sensor_feedback: bool = True
     max_sensor_corrections: int = 3
+    integrity: IntegrityParams | None = field(default_factory=IntegrityParams)

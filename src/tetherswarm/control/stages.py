@@ -34,7 +34,7 @@ from tetherswarm.control.interfaces import (
 from tetherswarm.control.log import Checkpoint, ConfigurationLog, Event, PlacementRecord, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.belief import Belief, propagate
-from tetherswarm.estimation.localization import localize
+from tetherswarm.estimation.localization import localize, localize_checked
 from tetherswarm.estimation.metrics import estimated_motion_error
 from tetherswarm.estimation.types import Estimate
 from tetherswarm.models.motion import MotionModel, command_to
@@ -122,6 +122,11 @@ class Team:
     #: and swarm-motion re-planning is invoked"); set by the controller when it has a
     #: re-planner to consult, empty otherwise (the placement then carries on).
     halt_on: frozenset[str] = frozenset()
+    #: Called with every new estimate and its readings (the controller's integrity
+    #: monitor, :mod:`tetherswarm.control.recovery`); with it set, every localization is
+    #: tested and re-solved when inconsistent (``params.integrity``), and members whose
+    #: solution failed keep their prior.
+    on_estimate: Callable[[Estimate, Measurements], None] | None = None
 
     @property
     def halted(self) -> bool:
@@ -159,9 +164,14 @@ class Team:
         t0 = time.perf_counter()
         measurements = self.io.sense()
         t1 = time.perf_counter()
-        estimate = localize(
-            measurements, self.belief, self.world, self.sensing, self.params.localizer
-        )
+        if self.on_estimate is not None and self.params.integrity is not None:
+            estimate = localize_checked(measurements, self.belief, self.world, self.sensing,
+                                        self.params.localizer, self.params.integrity,
+                                        seed=self.log.n_localize)  # fmt: skip
+        else:
+            estimate = localize(
+                measurements, self.belief, self.world, self.sensing, self.params.localizer
+            )
         self.log.timings["sensing"] += t1 - t0
         self.log.timings["localization"] += time.perf_counter() - t1
         self.log.n_sense += 1
@@ -173,11 +183,15 @@ class Team:
             np.concatenate([measurements.observer, measurements.target, measurements.lm_observer])
         )
         m = m[m != HOME]
+        if estimate.integrity is not None and not estimate.integrity.ok:
+            m = np.setdiff1d(m, estimate.integrity.failed)  # no correction from a failed part
         joint = None
         if estimate.info is not None and estimate.info_members is not None:
             joint = (estimate.info_members, estimate.info)  # the members' correlations
         self.belief = self.belief.replace(m, estimate.X_GM[m], estimate.cov[m], joint)
         self.fresh = (estimate, measurements)
+        if self.on_estimate is not None:
+            self.on_estimate(estimate, measurements)
         return self.fresh
 
     def checkpoint(self, checkpoint: Checkpoint) -> None:

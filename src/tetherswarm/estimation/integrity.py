@@ -73,7 +73,7 @@ class IntegrityParams:
     lost_bound : float
         A robot whose 95 % position bound exceeds this [mm] counts as lost (controller).
     recovery_steps : int
-        Dead-reckoned moves a lost robot makes toward the team before it is given up.
+        Dead-reckoned search legs a lost robot drives before it is given up.
     """
 
     alpha: float = 0.01
@@ -81,7 +81,7 @@ class IntegrityParams:
     gate: float = 6.0
     resolve: bool = True
     lost_bound: float = 60.0
-    recovery_steps: int = 4
+    recovery_steps: int = 10
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha < 1.0:
@@ -163,6 +163,28 @@ class IntegrityReport:
         }
 
 
+#: Readings shorter than this many distance standard deviations are outside the sensing
+#: model's Gaussian regime (the distance is truncated at 0, the bearing of two coincident
+#: members is meaningless, e.g. the sensors stacked on the home base at the start): the
+#: tests ignore them and the re-solve drops them.
+MIN_DISTANCE_SIGMAS = 3.0
+
+
+def valid_readings(measurements: Measurements, sensing: SensingModel) -> Measurements:
+    """Drop the inter-member readings closer than :data:`MIN_DISTANCE_SIGMAS` sigmas.
+
+    Returns ``measurements`` itself when there are none.
+    """
+    keep = measurements.distance >= MIN_DISTANCE_SIGMAS * sensing.sigma_distance
+    if keep.all():
+        return measurements
+    m = measurements
+    return Measurements(
+        m.observer[keep], m.target[keep], m.distance[keep], m.bearing[keep],
+        m.lm_observer, m.lm_index, m.lm_distance, m.lm_bearing,
+    )  # fmt: skip
+
+
 def reading_residuals(
     estimate: Estimate,
     measurements: Measurements,
@@ -180,7 +202,7 @@ def reading_residuals(
     as independent).
     """
     n = len(estimate.X_GM)
-    prep = prepare(measurements, n, world, sensing, members)
+    prep = prepare(valid_readings(measurements, sensing), n, world, sensing, members)
     g = prep.graph
     part, m = prep.part, len(prep.part)
     X = estimate.X_GM[part]

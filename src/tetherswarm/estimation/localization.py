@@ -16,7 +16,12 @@ from numpy.typing import ArrayLike
 
 from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
-from tetherswarm.estimation.integrity import IntegrityParams, IntegrityReport, check
+from tetherswarm.estimation.integrity import (
+    IntegrityParams,
+    IntegrityReport,
+    check,
+    valid_readings,
+)
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
@@ -134,9 +139,12 @@ def localize_checked(
     params = LocalizerParams() if params is None else params
     integrity = IntegrityParams() if integrity is None else integrity
 
+    valid = valid_readings(measurements, sensing)
+
     def attempt(lp: LocalizerParams, X_start: ArrayLike | None, source: str,
                 who: ArrayLike | None = members) -> tuple[Estimate, IntegrityReport]:  # fmt: skip
-        est = _solve(measurements, prior, world, sensing, lp, who, X_start)
+        readings = measurements if source == "primary" else valid
+        est = _solve(readings, prior, world, sensing, lp, who, X_start)
         rep = check(est, measurements, prior, world, sensing, lp, integrity,
                     members=None if who is None else np.asarray(who, dtype=np.int64))  # fmt: skip
         return est, replace(rep, source=source)
@@ -144,14 +152,27 @@ def localize_checked(
     est, rep = attempt(params, None, "primary")
     if rep.ok or not integrity.resolve:
         return replace(est, integrity=rep)
-    tried = [(est, rep)]
+    Attempt = tuple[Estimate, IntegrityReport]
+
+    def again(lp: LocalizerParams, X_start: ArrayLike | None, source: str,
+              who: ArrayLike | None = members) -> Attempt | None:  # fmt: skip
+        try:
+            return attempt(lp, X_start, source, who)
+        except np.linalg.LinAlgError:  # a start or subset the solver cannot handle
+            return None
+
+    tried: list[Attempt | None] = [(est, rep)]
+    if len(valid) < len(measurements):
+        tried.append(again(params, None, "without coincident readings"))
     other: Literal["paper", "joint"] = "joint" if params.method == "paper" else "paper"
     lp_other = replace(params, method=other)
-    est_other, rep_other = attempt(lp_other, None, other)
-    tried.append((est_other, rep_other))
+    res_other = again(lp_other, None, other)
+    tried.append(res_other)
     lp_joint = replace(params, method="joint")
     lp_robust = replace(lp_joint, robust=True)
-    paper_X = est.X_GM if params.method == "paper" else est_other.X_GM
+    paper_X = est.X_GM
+    if params.method != "paper":
+        paper_X = res_other[0].X_GM if res_other is not None else prior.X_GM
     starts: list[tuple[LocalizerParams, ArrayLike | None, str]] = [
         (replace(params, robust=True), None, "robust"),
         (lp_joint, paper_X, "joint from paper"),
@@ -168,17 +189,21 @@ def localize_checked(
         X_pert[HOME] = 0.0
         starts.append((lp_robust, X_pert, f"robust joint from perturbation {k + 1}"))
     for lp, X_start, source in starts:
-        tried.append(attempt(lp, X_start, source))
-    passing = [(e, r) for e, r in tried if r.ok]
+        tried.append(again(lp, X_start, source))
+    done = [t for t in tried if t is not None]
+    passing = [(e, r) for e, r in done if r.ok]
     if passing:
         e, r = min(passing, key=lambda er: er[1].chi2_total / er[1].threshold_total)
         return replace(e, integrity=r)
-    e, r = min(tried, key=lambda er: er[1].score)
+    e, r = min(done, key=lambda er: er[1].score)
     failing = r.failed
     n = len(prior.X_GM)
     base = np.arange(n) if members is None else np.asarray(members, dtype=np.int64)
     keep = np.setdiff1d(base, failing)
     lp_best = params if r.source == "primary" else (lp_other if r.source == other else lp_robust)
-    e2, r2 = attempt(lp_best, None, f"{r.source}, without {len(failing)} member(s)", keep)
+    res = again(lp_best, None, f"{r.source}, without {len(failing)} member(s)", keep)
+    if res is None:  # the others alone cannot be solved: the best attempt, failing part named
+        return replace(e, integrity=r)
+    e2, r2 = res
     failed = np.union1d(failing, r2.failed).astype(np.int64)
     return replace(e2, integrity=replace(r2, failed=failed))

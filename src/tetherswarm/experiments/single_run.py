@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
 from tetherswarm.control.controller import initial_poses, run_tether_strategy
 from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster, SwarmIO
-from tetherswarm.control.log import Checkpoint, Event, RunLog
+from tetherswarm.control.log import INTEGRITY_EVENTS, Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.metrics import (
@@ -90,6 +90,10 @@ class ConfigurationResult:
         Desired, final true and final believed robot positions [mm].
     p_GS_true : (n_S, 2) ndarray
         True sensor positions at the end [mm].
+    bound95 : (n_R,) ndarray
+        The controller's 95 % position bound of each robot at the end [mm] (empty: none).
+    integrity : dict
+        The consistency tests of ``C_i``'s localizations (:class:`ConfigurationLog`).
     """
 
     index: int
@@ -114,6 +118,8 @@ class ConfigurationResult:
     p_GR_true: FloatArray
     p_GR_est: FloatArray
     p_GS_true: FloatArray
+    bound95: FloatArray = field(default_factory=lambda: np.zeros(0))
+    integrity: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -140,6 +146,9 @@ class ConfigurationResult:
             "p_GR_true": self.p_GR_true.tolist(),
             "p_GR_est": self.p_GR_est.tolist(),
             "p_GS_true": self.p_GS_true.tolist(),
+            "bound95": self.bound95.tolist(),
+            "bound95_mean": float(self.bound95.mean()) if len(self.bound95) else None,
+            "integrity": dict(self.integrity),
         }
 
 
@@ -179,6 +188,8 @@ class RunResult:
         configurations are those completed before.
     replans : tuple of Replan
         The re-plans the controller used (IV.C), in order.
+    scoring : dict
+        Integrity scores against the truth (:func:`integrity_scores`).
     """
 
     scenario: str
@@ -199,6 +210,12 @@ class RunResult:
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
     aborted: str | None = None
     replans: tuple[Replan, ...] = ()
+    scoring: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def unresolved(self) -> list[Event]:
+        """Integrity events the run ended with unresolved."""
+        return self.log.unresolved
 
     def to_dict(self) -> dict[str, Any]:
         """Return the ``result.json`` content (all but ``timings`` is reproducible)."""
@@ -212,6 +229,12 @@ class RunResult:
             "backend": self.backend,
             "p_m": self.p_m if np.isfinite(self.p_m) else None,
             "aborted": self.aborted,
+            "integrity": {
+                "clean": not any(e.kind in INTEGRITY_EVENTS for e in self.events),
+                "unresolved": [e.to_dict() for e in self.unresolved],
+                "abandoned": [self.roster.name(m) for m in self.log.abandoned],
+                **dict(self.scoring),
+            },
             "sensors_used": self.sensors_used,
             "n_robots": self.roster.n_robots,
             "n_sensors": self.roster.n_sensors,
@@ -496,6 +519,8 @@ def run_scenario(
                 p_GR_true=s.X_final[robots, :2].copy(),
                 p_GR_est=s.p_GR_est,
                 p_GS_true=s.X_final[roster.sensors, :2].copy(),
+                bound95=np.asarray(rec.bound95, dtype=float),
+                integrity=dict(rec.integrity),
             )
         )
         X_prev = s.X_final
@@ -522,8 +547,78 @@ def run_scenario(
         frames=list(sim.log.frames) if record_frames else [],
         aborted=str(aborted) if aborted is not None else None,
         replans=tuple(replanner.replans) if replanner is not None else (),
+        scoring=integrity_scores(results, log.events),
     )
     if aborted is not None:
         aborted.partial = result
         raise aborted
     return result
+
+
+#: A robot this far from its goal [mm] at the end of a configuration, with no event naming
+#: it, is a silent failure; an event whose members are all nearer than FALSE_ALARM_ERROR
+#: is a false alarm.
+SILENT_ERROR = 30.0
+FALSE_ALARM_ERROR = 10.0
+
+
+def integrity_scores(
+    configurations: Sequence[ConfigurationResult], events: Sequence[Event]
+) -> dict[str, Any]:
+    """Score the run's integrity against the truth (experiment layer only).
+
+    Per robot and configuration the *true error* is its distance from its desired position
+    at the end of the configuration (the motion error of that robot) and the *estimate
+    error* its distance from its believed position.
+
+    - ``silent_failures``: robot-configurations whose true error exceeds
+      :data:`SILENT_ERROR` with no event naming the robot at that configuration and none
+      from an earlier one still unresolved;
+    - ``false_alarms``: integrity events (:data:`~tetherswarm.control.log.INTEGRITY_EVENTS`)
+      at a configuration where every robot named has a true error below
+      :data:`FALSE_ALARM_ERROR` (events naming only sensors count when every robot is);
+    - ``coverage``: share of robot-configurations whose estimate error lies within the 95 %
+      bound; ``sharpness``: mean bound over the RMS estimate error.
+    """
+    silent: list[dict[str, Any]] = []
+    alarms = 0
+    inside: list[bool] = []
+    bounds: list[float] = []
+    errs: list[float] = []
+    configs = {c.index: c for c in configurations}
+    for c in configurations:
+        true = np.hypot(*(c.p_GR_true - c.p_GR_des).T)
+        est = np.hypot(*(c.p_GR_true - c.p_GR_est).T)
+        named: set[int] = set()
+        for e in events:
+            here = e.configuration == c.index
+            earlier_open = (
+                e.configuration < c.index and e.kind in INTEGRITY_EVENTS and e.recovered is False
+            )
+            if here or earlier_open:
+                named.update(e.members)
+        for k, err in enumerate(true.tolist()):
+            if err > SILENT_ERROR and (k + 1) not in named:
+                silent.append({"configuration": c.index, "robot": k + 1, "error": err})
+        if len(c.bound95) == len(est):
+            inside.extend((est <= c.bound95).tolist())
+            bounds.extend(c.bound95.tolist())
+            errs.extend(est.tolist())
+    for e in events:
+        if e.kind not in INTEGRITY_EVENTS or e.configuration not in configs:
+            continue
+        c = configs[e.configuration]
+        true = np.hypot(*(c.p_GR_true - c.p_GR_des).T)
+        robots = [m for m in e.members if 1 <= m <= len(true)]
+        errors = true[np.array(robots, dtype=int) - 1] if robots else true
+        if np.all(errors < FALSE_ALARM_ERROR):
+            alarms += 1
+    rms = float(np.sqrt(np.mean(np.square(errs)))) if errs else float("nan")
+    return {
+        "silent_failures": len(silent),
+        "silent": silent,
+        "false_alarms": alarms,
+        "coverage": float(np.mean(inside)) if inside else None,
+        "sharpness": float(np.mean(bounds) / rms) if errs and rms > 0 else None,
+        "robot_configurations": len(inside),
+    }
