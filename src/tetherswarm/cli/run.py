@@ -24,6 +24,9 @@ from tetherswarm.experiments.scenario import (
 )
 from tetherswarm.experiments.single_run import RunResult, run_scenario
 
+#: Exit status of a run that completed with unresolved integrity events.
+EXIT_INTEGRITY = 3
+
 
 class Strategy(StrEnum):
     """Strategies of ``--strategy``."""
@@ -53,18 +56,23 @@ def _mm(x: float | None) -> str:
 
 
 def result_table(result: RunResult) -> Table:
-    """One row per configuration: errors (eqs. 6, 17, 18), corrections, connectivity."""
+    """One row per configuration: errors (eqs. 6, 17, 18), bound, corrections, connectivity.
+
+    ``b95`` is the mean of the robots' 95 % position bounds from the controller's covariance
+    (each robot's is in ``result.json``).
+    """
     t = Table(title=f"{result.scenario}: {result.strategy} (seed {result.seed}, "
                     f"estimator {result.estimator or '-'})")  # fmt: skip
-    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "e_l", "corr.",
+    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "b95", "e_l", "corr.",
                  "connected", "tether"):  # fmt: skip
         t.add_column(name, justify="left" if name in ("C", "point") else "right", no_wrap=True)
     for c in result.configurations:
         frac = "-" if c.connectivity_fraction is None else f"{c.connectivity_fraction:.0%}"
         held = "-" if c.tether_connected is None else ("yes" if c.tether_connected else "NO")
+        bound = _mm(float(c.bound95.mean())) if len(c.bound95) else "-"
         t.add_row(f"C{c.index}", c.connectivity_point or "-", _mm(c.e_m_initial),
-                  _mm(c.e_m_final), _mm(c.e_m_hat_final), _mm(c.e_l), str(c.corrections),
-                  frac, held)  # fmt: skip
+                  _mm(c.e_m_final), _mm(c.e_m_hat_final), bound, _mm(c.e_l),
+                  str(c.corrections), frac, held)  # fmt: skip
     return t
 
 
@@ -129,6 +137,9 @@ def run(
     """Run one strategy on a scenario and score it against the simulator's truth.
 
     A run that cannot continue writes everything done up to then, then exits with status 2.
+    A run that completes with unresolved integrity events (a localization no solution of
+    which was consistent, a lost robot not recovered) says so and exits with status
+    :data:`EXIT_INTEGRITY` (3).
     """
     sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
     setup = sc.setup()
@@ -155,7 +166,18 @@ def run(
     )
     if result.events:
         console.print(events_table(result))
+    unresolved = result.unresolved
+    if unresolved:
+        names = result.roster.name
+        who = sorted({names(m) for e in unresolved for m in e.members})
+        console.print(
+            f"[bold red]integrity: {len(unresolved)} unresolved event(s)[/] "
+            f"({', '.join(sorted({e.kind for e in unresolved}))}; {' '.join(who)}): "
+            "the controller does not know where these members are."
+        )
     for path in write_outputs(result, out, animate=animate):
         console.print(f"wrote {path}")
     if stopped is not None:
         raise stopped
+    if unresolved:
+        raise typer.Exit(EXIT_INTEGRITY)
