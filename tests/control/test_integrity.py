@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from tetherswarm.control.controller import run_tether_strategy
-from tetherswarm.control.interfaces import Commands, Executed, Measurements, Roster
 from tetherswarm.control.log import INTEGRITY_EVENTS, RunLog
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.control.recovery import IntegrityMonitor, check_lost, robot_bounds
@@ -19,6 +18,7 @@ from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.single_run import run_scenario
+from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.simulation import SimulatedSwarm

@@ -28,11 +28,11 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from tetherswarm.control.interfaces import Measurements
 from tetherswarm.control.log import Event
 from tetherswarm.control.stages import Tags, Team, move_round
 from tetherswarm.estimation.integrity import IntegrityParams, position_bound
 from tetherswarm.estimation.types import Estimate
+from tetherswarm.interface.swarm_io import Measurements
 
 FloatArray = NDArray[np.float64]
 

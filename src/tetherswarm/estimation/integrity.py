@@ -38,11 +38,11 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import stats
 
-from tetherswarm.control.interfaces import HOME, Measurements
 from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.joint import floor_cov, prepare
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.swarm_io import HOME, Measurements
 from tetherswarm.models.sensing import SensingModel
 from tetherswarm.world import World
 
