@@ -94,6 +94,9 @@ class ConfigurationResult:
         The controller's 95 % position bound of each robot at the end [mm] (empty: none).
     integrity : dict
         The consistency tests of ``C_i``'s localizations (:class:`ConfigurationLog`).
+    contacts_known, contacts_unknown : int
+        Times a member stopped at an obstacle the scenario's map shows / does not show,
+        during the moves of ``C_i``.
     """
 
     index: int
@@ -120,6 +123,8 @@ class ConfigurationResult:
     p_GS_true: FloatArray
     bound95: FloatArray = field(default_factory=lambda: np.zeros(0))
     integrity: Mapping[str, Any] = field(default_factory=dict)
+    contacts_known: int = 0
+    contacts_unknown: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form."""
@@ -149,6 +154,7 @@ class ConfigurationResult:
             "bound95": self.bound95.tolist(),
             "bound95_mean": float(self.bound95.mean()) if len(self.bound95) else None,
             "integrity": dict(self.integrity),
+            "contacts": {"known": self.contacts_known, "unknown": self.contacts_unknown},
         }
 
 
@@ -190,6 +196,9 @@ class RunResult:
         The re-plans the controller used (IV.C), in order.
     scoring : dict
         Integrity scores against the truth (:func:`integrity_scores`).
+    contacts_known, contacts_unknown : int
+        Times a member stopped at an obstacle the scenario's map shows / does not show, over
+        the whole run (per configuration in :attr:`configurations`).
     """
 
     scenario: str
@@ -211,6 +220,8 @@ class RunResult:
     aborted: str | None = None
     replans: tuple[Replan, ...] = ()
     scoring: Mapping[str, Any] = field(default_factory=dict)
+    contacts_known: int = 0
+    contacts_unknown: int = 0
 
     @property
     def unresolved(self) -> list[Event]:
@@ -236,6 +247,7 @@ class RunResult:
                 **dict(self.scoring),
             },
             "sensors_used": self.sensors_used,
+            "contacts": {"known": self.contacts_known, "unknown": self.contacts_unknown},
             "n_robots": self.roster.n_robots,
             "n_sensors": self.roster.n_sensors,
             "configurations": [c.to_dict() for c in self.configurations],
@@ -322,6 +334,19 @@ def _fraction(
     """Fraction of the samples of configuration ``i`` in ``stages`` whose chain held."""
     flags = [s.connected for s in samples if s.configuration == i and s.stage in stages]
     return float(np.mean(flags)) if flags else None
+
+
+def _contact_counts(sim: Any, world: World) -> dict[tuple[int, bool], int]:
+    """Contacts per (configuration, obstacle known on the scenario's map) from the simulator.
+
+    A contact touching known and unknown obstacles at once counts as known. Simulators
+    without a contact log (other backends) count none.
+    """
+    out: dict[tuple[int, bool], int] = {}
+    for c in getattr(getattr(sim, "log", None), "contacts", ()):
+        known = any(world.obstacles[j].known for j in c.obstacles) or not c.obstacles
+        out[(c.configuration, known)] = out.get((c.configuration, known), 0) + 1
+    return out
 
 
 def run_scenario(
@@ -480,6 +505,7 @@ def run_scenario(
                          on_checkpoint=on_checkpoint)  # fmt: skip
     t_run = time.perf_counter() - t0
 
+    contacts = _contact_counts(sim, setup.world)
     results = []
     X_prev = X0
     e_final, travel = [], []
@@ -521,6 +547,8 @@ def run_scenario(
                 p_GS_true=s.X_final[roster.sensors, :2].copy(),
                 bound95=np.asarray(rec.bound95, dtype=float),
                 integrity=dict(rec.integrity),
+                contacts_known=contacts.get((i, True), 0),
+                contacts_unknown=contacts.get((i, False), 0),
             )
         )
         X_prev = s.X_final
@@ -548,6 +576,8 @@ def run_scenario(
         aborted=str(aborted) if aborted is not None else None,
         replans=tuple(replanner.replans) if replanner is not None else (),
         scoring=integrity_scores(results, log.events),
+        contacts_known=sum(n for (_, known), n in contacts.items() if known),
+        contacts_unknown=sum(n for (_, known), n in contacts.items() if not known),
     )
     if aborted is not None:
         aborted.partial = result
