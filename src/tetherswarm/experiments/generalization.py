@@ -16,7 +16,12 @@ Rows of a trial:
   ``contacts_known``, ``contacts_unknown`` and for the tether ``tether_connected``; per run
   ``failed`` (the run aborted), ``p_m``, ``contacts_known``, ``contacts_unknown``,
   ``no_known_contact`` (1 when no member touched a known obstacle) and for the tether
-  ``tether_connected`` (fraction of configurations) and ``all_connected``.
+  ``tether_connected`` (fraction of configurations) and ``all_connected``, and its integrity
+  scores (:func:`~tetherswarm.experiments.single_run.integrity_scores`): ``silent_failures``,
+  ``false_alarms`` and ``false_alarm_rate`` (per configuration), ``coverage``,
+  ``sharpness``, ``clean`` (1 when no integrity event was raised) and ``unresolved``;
+- ``tether_vs_open_loop`` (per run, both completed): ``ratio`` of their ``p_m``,
+  ``within_0_2`` (ratio <= 0.2) and ``below`` (ratio < 1).
 
 ``summary.json`` adds ``generalization``: the refusal rate and each refused world's reason,
 and per strategy the fraction of runs without contact with a known obstacle.
@@ -31,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from tetherswarm.control.log import INTEGRITY_EVENTS
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow
@@ -94,6 +100,17 @@ def _strategy_rows(label: str, result: Any, *, tether: bool) -> list[Row]:
         run["no_known_contact"] = float(scored.contacts_known == 0)
     else:  # no plan at all
         run.update(p_m=None, contacts_known=None, contacts_unknown=None, no_known_contact=None)
+    scoring = getattr(scored, "scoring", None) or {}
+    if scoring:
+        n_conf = max(len(configurations), 1)
+        run["silent_failures"] = float(scoring["silent_failures"])
+        run["false_alarms"] = float(scoring["false_alarms"])
+        run["false_alarm_rate"] = float(scoring["false_alarms"]) / n_conf
+        run["coverage"] = scoring["coverage"]
+        run["sharpness"] = scoring["sharpness"]
+        events = getattr(scored, "events", ())
+        run["clean"] = float(not any(e.kind in INTEGRITY_EVENTS for e in events))
+        run["unresolved"] = float(len(getattr(scored, "unresolved", ())))
     if tether:
         flags = [c.tether_connected for c in configurations if c.tether_connected is not None]
         run["tether_connected"] = float(np.mean(flags)) if flags else None
@@ -125,12 +142,19 @@ def trial_generalization(
     if world.refused is not None:
         return rows
     setup = world_scenario(world, tuple(settings["overrides"])).setup()
+    p_m: dict[str, float] = {}
     for strategy, label in STRATEGIES.items():
         try:
             result: Any = run_scenario(setup, strategy=strategy, rng=fresh_generator(noise_ss))
+            p_m[label] = float(result.p_m)
         except (InfeasibleError, RunAborted) as exc:
             result = exc
         rows += _strategy_rows(label, result, tether=strategy == "tether")
+    if len(p_m) == 2 and p_m["open_loop"] > 0.0:
+        ratio = p_m["tether"] / p_m["open_loop"]
+        rows.append(Row("tether_vs_open_loop", None, {
+            "ratio": ratio, "within_0_2": float(ratio <= 0.2), "below": float(ratio < 1.0),
+        }))  # fmt: skip
     return rows
 
 
@@ -196,7 +220,17 @@ def _extras(
         entry["contacts_unknown_mean"], _ = _mean(stored, label, "contacts_unknown")
         if label == "tether":
             entry["all_connected_fraction"], _ = _mean(stored, label, "all_connected")
+            entry["connected_fraction"], _ = _mean(stored, label, "tether_connected")
+            silent = [r.metrics.get("silent_failures") for r in stored
+                      if r.strategy == label and r.configuration is None]  # fmt: skip
+            entry["silent_failures_total"] = float(sum(v for v in silent if v is not None))
+            for metric in ("false_alarm_rate", "coverage", "sharpness", "clean", "unresolved"):
+                entry[f"{metric}_mean"], _ = _mean(stored, label, metric)
         out[label] = entry
+    for metric in ("within_0_2", "below"):
+        out[f"tether_vs_open_loop_{metric}_fraction"], _ = _mean(
+            stored, "tether_vs_open_loop", metric
+        )
     return {"generalization": out}
 
 
