@@ -90,6 +90,11 @@ def localize(
     raise ValueError(f"LocalizerParams.method: must be 'paper' or 'joint', got {params.method!r}")
 
 
+#: Prior variances [mm^2, mm^2, rad^2] of a member whose prior is dropped (see
+#: :func:`localize_checked`): uninformative against any reading.
+LOOSE_PRIOR = np.array([1e8, 1e8, 1e2])
+
+
 def _solve(
     measurements: Measurements,
     prior: Belief,
@@ -126,7 +131,10 @@ def localize_checked(
     solver started from the other estimator's solution, from the last fix, and from two
     perturbations of the dead-reckoned belief drawn (with ``seed``) from its covariance —
     and the best solution that passes is kept. If none passes, the members the best one
-    names are left out (they keep their prior, ``localized`` False) and the others are
+    names may have been pushed or slipped without knowing (their prior no longer holds while
+    their readings do): the problem is solved again with their priors dropped
+    (:data:`LOOSE_PRIOR`), and such a solution is kept if it passes. Otherwise those
+    members are left out (they keep their prior, ``localized`` False) and the others are
     localized without their readings; the report then lists them in ``failed``
     (``integrity.ok`` False) so the caller can say so.
 
@@ -142,10 +150,11 @@ def localize_checked(
     valid = valid_readings(measurements, sensing)
 
     def attempt(lp: LocalizerParams, X_start: ArrayLike | None, source: str,
-                who: ArrayLike | None = members) -> tuple[Estimate, IntegrityReport]:  # fmt: skip
+                who: ArrayLike | None = members, pr: Belief = prior,
+                ) -> tuple[Estimate, IntegrityReport]:  # fmt: skip
         readings = measurements if source == "primary" else valid
-        est = _solve(readings, prior, world, sensing, lp, who, X_start)
-        rep = check(est, measurements, prior, world, sensing, lp, integrity,
+        est = _solve(readings, pr, world, sensing, lp, who, X_start)
+        rep = check(est, measurements, pr, world, sensing, lp, integrity,
                     members=None if who is None else np.asarray(who, dtype=np.int64))  # fmt: skip
         return est, replace(rep, source=source)
 
@@ -155,9 +164,9 @@ def localize_checked(
     Attempt = tuple[Estimate, IntegrityReport]
 
     def again(lp: LocalizerParams, X_start: ArrayLike | None, source: str,
-              who: ArrayLike | None = members) -> Attempt | None:  # fmt: skip
+              who: ArrayLike | None = members, pr: Belief = prior) -> Attempt | None:  # fmt: skip
         try:
-            return attempt(lp, X_start, source, who)
+            return attempt(lp, X_start, source, who, pr)
         except np.linalg.LinAlgError:  # a start or subset the solver cannot handle
             return None
 
@@ -195,6 +204,20 @@ def localize_checked(
     if passing:
         e, r = min(passing, key=lambda er: er[1].chi2_total / er[1].threshold_total)
         return replace(e, integrity=r)
+    # A member pushed or slipped without knowing has a prior that no longer holds while its
+    # readings do: solve again with the named members' priors dropped (made uninformative).
+    e, r = min(done, key=lambda er: er[1].score)
+    if len(r.failed):
+        loose = prior.replace(r.failed, prior.X_GM[r.failed],
+                              np.tile(np.diag(LOOSE_PRIOR), (len(r.failed), 1, 1)))  # fmt: skip
+        dropped = f"without the prior of {len(r.failed)} member(s)"
+        loose_starts = ((params, None, dropped), (lp_robust, paper_X, f"robust joint {dropped}"))
+        for lp, X_start, source in loose_starts:
+            res_loose = again(lp, X_start, source, members, loose)
+            if res_loose is not None and res_loose[1].ok:
+                return replace(res_loose[0], integrity=res_loose[1])
+            if res_loose is not None:
+                done.append(res_loose)
     e, r = min(done, key=lambda er: er[1].score)
     failing = r.failed
     n = len(prior.X_GM)
