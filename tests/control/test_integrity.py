@@ -67,12 +67,10 @@ class Pusher:
 def _run_pushed(estimator: str) -> tuple[RunLog, Pusher, Any]:
     setup, plan = packaged("fig11")
     sim = make_sim(setup, seed=4)
-    X = sim.truth_X_GM()
-    robots = sim.roster.robots
-    member = int(robots[0])
-    away = X[member, :2] - X[robots, :2].mean(axis=0)
-    delta = 450.0 * away / np.hypot(*away)
-    io = Pusher(sim, at=3, member=member, delta=delta)
+    member = int(sim.roster.robots[0])
+    # At C_3 (x ~ 660 mm, y ~ 0) the tether runs up to L1 (770, 335): pushed to y = -550 the
+    # robot is 400+ mm from every member and landmark (L2 is at (1440, -345)).
+    io = Pusher(sim, at=3, member=member, delta=np.array([0.0, -550.0]))
     params = replace(setup.controller,
                      localizer=replace(setup.controller.localizer, method=estimator))  # fmt: skip
     log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
@@ -82,7 +80,7 @@ def _run_pushed(estimator: str) -> tuple[RunLog, Pusher, Any]:
 
 @pytest.mark.parametrize("estimator", ["paper", "joint"])
 def test_pushed_robot_is_flagged_never_silent(estimator: str) -> None:
-    """A robot pushed 450 mm out of range of everyone is named by an integrity event at the
+    """A robot pushed ~550 mm out of range of everyone is named by an integrity event at the
     configuration of the push and is reported lost; at the end it is either back (its true
     error small, the events resolved) or the run says it is not (an event unresolved, the
     robot abandoned)."""

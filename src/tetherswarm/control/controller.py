@@ -85,6 +85,8 @@ def _consult(team: Team, replan: Replanner | None) -> Plan | None:
     if replan is None:
         return None
     for event in events:
+        if event.kind == "member_lost" and event.recovered is not None:
+            continue  # the integrity monitor's (a robot out of sight): recovery handles it
         if event.kind in REPLAN_EVENTS:
             new = replan(event, team)
             if new is not None:
@@ -141,7 +143,18 @@ def _configuration(
                 closed_loop(team, i, p_GR_des, connectivity_point=tether.connectivity_point,
                             chain=chain)  # fmt: skip
             team.log.abandoned.extend(m for m in remaining if m not in team.log.abandoned)
-    team.log.configuration(i).bound95 = robot_bounds(team).tolist()
+    bounds = robot_bounds(team)
+    team.log.configuration(i).bound95 = bounds.tolist()
+    if integrity is not None:
+        # Robots the closed loop cannot vouch for: goal not within tolerance at 95 %.
+        off = np.hypot(*(team.belief.p_GM[roster.robots] - p_GR_des).T) + bounds
+        pairs = [(int(m), float(o)) for m, o in zip(roster.robots, off, strict=True)]
+        far = [(m, o) for m, o in pairs if o > integrity.goal_tolerance]
+        if far:
+            names = ", ".join(f"{roster.name(m)} {o:.0f} mm" for m, o in far)
+            team.log.events.append(Event("goal_not_reached", i, "correction",
+                                         tuple(m for m, _ in far),
+                                         f"estimated error + 95 % bound: {names}"))  # fmt: skip
     return _consult(team, replan), True
 
 

@@ -71,7 +71,9 @@ class Event:
         connectivity point), ``"obstacle_revealed"``, ``"member_lost"`` (a member stopped
         responding, or — integrity — no reading reaches a robot after a stage or its 95 %
         bound exceeds the threshold), ``"localization_inconsistent"`` (no solution of a
-        localization passed its consistency test), ``"contact"``, ``"replanned"``.
+        localization passed its consistency test), ``"goal_not_reached"`` (after Algorithm 1 a
+        robot's estimated error plus its 95 % bound exceeds the tolerance), ``"contact"``,
+        ``"replanned"``.
     configuration : int
         Configuration being executed.
     stage : str

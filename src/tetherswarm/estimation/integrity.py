@@ -74,6 +74,9 @@ class IntegrityParams:
         A robot whose 95 % position bound exceeds this [mm] counts as lost (controller).
     recovery_steps : int
         Dead-reckoned search legs a lost robot drives before it is given up.
+    goal_tolerance : float
+        After Algorithm 1, a robot whose estimated distance from its goal plus its 95 %
+        bound exceeds this [mm] is named by a ``"goal_not_reached"`` event.
     """
 
     alpha: float = 0.01
@@ -82,6 +85,7 @@ class IntegrityParams:
     resolve: bool = True
     lost_bound: float = 60.0
     recovery_steps: int = 10
+    goal_tolerance: float = 30.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha < 1.0:
