@@ -12,6 +12,7 @@ from tetherswarm.cli import app, fail
 from tetherswarm.cli.checks import (
     MAX_RUNS,
     MAX_SEED,
+    ArgumentError,
     check_cluster_address,
     check_extra,
     check_output_dir,
@@ -69,7 +70,7 @@ def _print_table1(console: Any, rows: dict[str, Any]) -> None:
         return "-" if v is None else f"{v:.3f}"
 
     for name, r in rows.items():
-        p = r["paper"]
+        p = r.get("paper") or {"mean": None, "std": None, "ci99": None}  # inchworm: none
         connected = r.get("tether_connected_fraction")
         table.add_row(
             name, num(r["mean"]), num(r["std"]), ci(r["ci99"]), str(r["n"]), num(p["mean"]),
@@ -84,8 +85,8 @@ def experiment(
     name: Annotated[
         str,
         typer.Argument(
-            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, calibrate, "
-            "or a study another module registered."
+            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, faults, "
+            "calibrate, mrclam (--data DIR), or a study another module registered."
         ),
     ],
     runs: Annotated[
@@ -142,6 +143,15 @@ def experiment(
     ] = None,
     progress: Annotated[bool, typer.Option(help="Show a progress bar.")] = True,
     plot: Annotated[bool, typer.Option(help="Write OUT/NAME.png.")] = True,
+    as_json: Annotated[
+        bool,
+        typer.Option(
+            "--json", help="Print summary.json on stdout instead of the table (no progress)."
+        ),
+    ] = False,
+    quiet: Annotated[
+        bool, typer.Option("--quiet", "-q", help="Print nothing but warnings and errors.")
+    ] = False,
     dry_run: Annotated[
         bool,
         typer.Option(
@@ -149,6 +159,10 @@ def experiment(
             help="Check the study, its scenario, the store and every option, then stop.",
         ),
     ] = False,
+    data: Annotated[
+        Path | None,
+        typer.Option(help="Folder of a recorded run (mrclam: one MRCLAM data set run)."),
+    ] = None,
 ) -> None:
     """Run or resume a study; print its table, write OUT/summary.json and OUT/NAME.png."""
     from tetherswarm.experiments.monte_carlo import (
@@ -169,11 +183,18 @@ def experiment(
         overrides=tuple(overrides or ()),
     )
     out_dir = Path("results") / name if out is None else out
+    if data is not None and name != "mrclam":
+        raise ArgumentError(f"--data: only the mrclam experiment reads a data folder, not {name!r}")
     if cluster is not None:
         check_cluster_address(cluster)
         check_extra("dask.distributed")
     if replay is None:
         check_output_dir(out_dir, "--out")
+    if name == "mrclam":
+        from tetherswarm.experiments.mrclam import run_command
+
+        run_command(data, out_dir, plot=plot, dry_run=dry_run)
+        return
     if name == "calibrate":
         from tetherswarm.experiments.calibration import run_calibration
 
@@ -224,7 +245,12 @@ def experiment(
                 raise typer.Exit(code=1)
         return
     result = run_study(
-        study.name, options, store=store_path, jobs=jobs, cluster=cluster, progress=progress
+        study.name,
+        options,
+        store=store_path,
+        jobs=jobs,
+        cluster=cluster,
+        progress=progress and not (as_json or quiet),
     )
     if result.store_code != result.code and result.skipped:
         typer.echo(
@@ -232,16 +258,22 @@ def experiment(
             f"{result.code}; its {result.skipped} earlier trials were not recomputed",
             err=True,
         )
-    _print_table(result.summary)
+    if not (as_json or quiet):
+        _print_table(result.summary)
     path = write_summary(result.summary, out_dir)
-    typer.echo(
+    report = (
         f"{result.computed} trials computed, {result.skipped} resumed from {result.store} "
         f"({result.executor}, code {result.code}, {result.seconds:.1f} s"
         + (f", {result.rate:.2f} trials/s" if result.computed else "")
         + f"); summary: {path}"
     )
+    if not quiet:
+        typer.echo(report, err=as_json)  # with --json, stdout holds the summary only
     if plot:
         from tetherswarm.plotting.studies import plot_summary
 
         png = plot_summary(result.summary, out_dir / f"{study.name}.png")
-        typer.echo(f"figure: {png}")
+        if not quiet:
+            typer.echo(f"figure: {png}", err=as_json)
+    if as_json:
+        typer.echo(path.read_text(), nl=False)

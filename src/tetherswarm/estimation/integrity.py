@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 from scipy import stats
 
 from tetherswarm.estimation.belief import Belief
-from tetherswarm.estimation.joint import floor_cov, prepare
+from tetherswarm.estimation.problem import floor_cov, prepare
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
 from tetherswarm.interface.swarm_io import HOME, Measurements

@@ -8,6 +8,8 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from tetherswarm import registry
+
 if TYPE_CHECKING:
     from tetherswarm.estimation.integrity import IntegrityReport
 
@@ -20,9 +22,10 @@ class LocalizerParams:
 
     Parameters
     ----------
-    method : {"paper", "joint"}
+    method : str
+        A registered estimator (:mod:`tetherswarm.registry`, kind ``"estimator"``): ``"paper"``,
         Appendix B's estimator (preliminary estimate, topology, superimposition, weighted
-        average) or one joint sparse MAP problem over all member poses.
+        average), or ``"joint"``, one joint sparse MAP problem over all member poses.
     robust : bool
         Use a robust (Huber) loss on measurement residuals (outlier faults).
     huber_threshold : float
@@ -53,7 +56,7 @@ class LocalizerParams:
         the whole team is one problem.
     """
 
-    method: Literal["paper", "joint"] = "paper"
+    method: str = "paper"
     robust: bool = False
     huber_threshold: float = 3.0
     prior_floor: float = 0.5
@@ -64,9 +67,9 @@ class LocalizerParams:
     fix_prior: bool = True
 
     def __post_init__(self) -> None:
-        if self.method not in ("paper", "joint"):
+        if self.method not in registry.names("estimator"):
             raise ValueError(
-                f"LocalizerParams.method: must be 'paper' or 'joint', got {self.method!r}"
+                registry.must_be("estimator", "LocalizerParams.method", self.method)
             )
         if self.motion_prior not in ("exact", "gaussian"):
             raise ValueError(
