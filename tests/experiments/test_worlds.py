@@ -137,6 +137,11 @@ def test_a_trial_runs_both_strategies_and_counts_contacts() -> None:
         per_configuration = [m for (s, c), m in by.items() if s == label and c is not None]
         assert sum(m["contacts_known"] for m in per_configuration) <= run["contacts_known"]
     assert "all_connected" in by[("tether", None)]
+    # Integrity scores: open loop raises no integrity event (it is clean by design).
+    assert by[("open_loop", None)]["clean"] == 1.0
+    assert by[("tether", None)]["silent_failures"] >= 0.0
+    ratio = by[("tether_vs_open_loop", None)]
+    assert ratio["below"] == float(ratio["ratio"] < 1.0)
 
 
 def test_export_world_on_a_study_without_worlds_exits_2(
