@@ -25,6 +25,12 @@ class ControllerParams:
         correction against the stationary team). ``False``: purely open-loop placement.
     max_sensor_corrections : int
         Corrective steps of sensors that lost their predecessor, per stage.
+    routing : bool
+        Route every move along the shortest path through the known obstacles where the
+        straight leg would pass too close (:mod:`~tetherswarm.control.routing`). ``False``:
+        the paper's straight legs only.
+    body_radius : float
+        Radius of a member's body [mm] that routes keep from obstacles (0: points).
     integrity : IntegrityParams or None
         Consistency tests of every localization, their re-solve, and the lost-member
         checks of the tether strategy; None: off (the estimates are used untested).
@@ -35,4 +41,6 @@ class ControllerParams:
     localizer: LocalizerParams = field(default_factory=LocalizerParams)
     sensor_feedback: bool = True
     max_sensor_corrections: int = 3
+    routing: bool = True
+    body_radius: float = 0.0
     integrity: IntegrityParams | None = field(default_factory=IntegrityParams)
