@@ -28,6 +28,9 @@ from tetherswarm.experiments.scenario import (
 from tetherswarm.experiments.single_run import RunResult, run_scenario
 from tetherswarm.planning.types import Plan
 
+#: Exit status of a run that completed with unresolved integrity events.
+EXIT_INTEGRITY = 3
+
 
 class Strategy(StrEnum):
     """Strategies of ``--strategy``."""
@@ -58,18 +61,23 @@ def _mm(x: float | None) -> str:
 
 
 def result_table(result: RunResult) -> Table:
-    """One row per configuration: errors (eqs. 6, 17, 18), corrections, connectivity."""
+    """One row per configuration: errors (eqs. 6, 17, 18), bound, corrections, connectivity.
+
+    ``b95`` is the mean of the robots' 95 % position bounds from the controller's covariance
+    (each robot's is in ``result.json``).
+    """
     t = Table(title=f"{result.scenario}: {result.strategy} (seed {result.seed}, "
                     f"estimator {result.estimator or '-'})")  # fmt: skip
-    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "e_l", "corr.",
+    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "b95", "e_l", "corr.",
                  "connected", "tether"):  # fmt: skip
         t.add_column(name, justify="left" if name in ("C", "point") else "right", no_wrap=True)
     for c in result.configurations:
         frac = "-" if c.connectivity_fraction is None else f"{c.connectivity_fraction:.0%}"
         held = "-" if c.tether_connected is None else ("yes" if c.tether_connected else "NO")
+        bound = _mm(float(c.bound95.mean())) if len(c.bound95) else "-"
         t.add_row(f"C{c.index}", c.connectivity_point or "-", _mm(c.e_m_initial),
-                  _mm(c.e_m_final), _mm(c.e_m_hat_final), _mm(c.e_l), str(c.corrections),
-                  frac, held)  # fmt: skip
+                  _mm(c.e_m_final), _mm(c.e_m_hat_final), bound, _mm(c.e_l),
+                  str(c.corrections), frac, held)  # fmt: skip
     return t
 
 
@@ -290,6 +298,9 @@ def run(
     Writes result.json (with result.npz and result.plan.json beside it, docs/RESULT_FORMAT.md),
     final.png, errors.png and, with --animate, run.gif. A run that cannot continue writes
     everything done up to then, then exits with status 2.
+    A run that completes with unresolved integrity events (a localization no solution of
+    which was consistent, a lost robot not recovered) says so and exits with status
+    :data:`EXIT_INTEGRITY` (3).
     """
     if out is not None:
         check_output_dir(out)
@@ -352,7 +363,18 @@ def run(
         )
         if result.events:
             console.print(events_table(result))
+        if result.unresolved:
+            names = result.roster.name
+            who = sorted({names(m) for e in result.unresolved for m in e.members})
+            kinds = ", ".join(sorted({e.kind for e in result.unresolved}))
+            console.print(
+                f"[bold red]integrity: {len(result.unresolved)} unresolved event(s)[/] "
+                f"({kinds}; {' '.join(who)}): the controller does not know where these "
+                "members are."
+            )
         for path in written:
             console.print(f"wrote {path}")
     if stopped is not None:
         raise stopped
+    if result.unresolved:
+        raise typer.Exit(EXIT_INTEGRITY)

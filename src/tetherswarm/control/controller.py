@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from tetherswarm.control.log import Checkpoint, Event, RunLog
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.control.recovery import IntegrityMonitor, check_lost, recover, robot_bounds
 from tetherswarm.control.stages import Team, closed_loop, place_tether, tether_chain
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
@@ -84,6 +85,8 @@ def _consult(team: Team, replan: Replanner | None) -> Plan | None:
     if replan is None:
         return None
     for event in events:
+        if event.kind == "member_lost" and event.recovered is not None:
+            continue  # the integrity monitor's (a robot out of sight): recovery handles it
         if event.kind in REPLAN_EVENTS:
             new = replan(event, team)
             if new is not None:
@@ -101,27 +104,57 @@ def _configuration(
     """Run the three stages of ``C_i``; return ``(new plan or None, C_i completed)``."""
     roster = team.roster
     p_GR_des = configurations[i].p_GR
+    monitor = team.on_estimate if isinstance(team.on_estimate, IntegrityMonitor) else None
+
+    def stage(name: str) -> None:
+        if monitor is not None:
+            monitor.configuration, monitor.stage = i, name
+
     indices = plan.tether_indices(i)
     final = [t for t in indices if plan.tethers[t].kind == "final"]
     if len(final) != 1:
         raise ValueError(f"plan: configuration {i} needs exactly one final tether")
     for t in indices:
         if plan.tethers[t].kind == "intermediate":
+            stage("tether")
             place_tether(team, plan, t, configuration=i, stage="tether")
             halted = team.halted
             new = _consult(team, replan)
             if new is not None or halted:  # a halted placement restarts (on the same plan)
                 return new if new is not None else plan, False
+    stage("initial")
     place_tether(team, plan, final[0], configuration=i, stage="initial", p_GR_goal=p_GR_des)
     halted = team.halted
     new = _consult(team, replan)
     if new is not None or halted:
         return new if new is not None else plan, False
     tether = plan.tethers[final[0]]
-    closed_loop(
-        team, i, p_GR_des,
-        connectivity_point=tether.connectivity_point, chain=tether_chain(tether, roster),
-    )  # fmt: skip
+    stage("correction")
+    chain = tether_chain(tether, roster)
+    closed_loop(team, i, p_GR_des, connectivity_point=tether.connectivity_point, chain=chain)
+    integrity = team.params.integrity
+    if monitor is not None and integrity is not None:
+        lost = check_lost(team, monitor, integrity)
+        if lost:
+            stage("recovery")
+            remaining = recover(team, monitor, lost, integrity)
+            if len(remaining) < len(lost):  # some came back: Algorithm 1 again
+                stage("correction")
+                closed_loop(team, i, p_GR_des, connectivity_point=tether.connectivity_point,
+                            chain=chain)  # fmt: skip
+            team.log.abandoned.extend(m for m in remaining if m not in team.log.abandoned)
+    bounds = robot_bounds(team)
+    team.log.configuration(i).bound95 = bounds.tolist()
+    if integrity is not None:
+        # Robots the closed loop cannot vouch for: goal not within tolerance at 95 %.
+        off = np.hypot(*(team.belief.p_GM[roster.robots] - p_GR_des).T) + bounds
+        pairs = [(int(m), float(o)) for m, o in zip(roster.robots, off, strict=True)]
+        far = [(m, o) for m, o in pairs if o > integrity.goal_tolerance]
+        if far:
+            names = ", ".join(f"{roster.name(m)} {o:.0f} mm" for m, o in far)
+            team.log.events.append(Event("goal_not_reached", i, "correction",
+                                         tuple(m for m, _ in far),
+                                         f"estimated error + 95 % bound: {names}"))  # fmt: skip
     return _consult(team, replan), True
 
 
@@ -188,6 +221,8 @@ def run_tether_strategy(
     log = RunLog("tether")
     team = Team(io, belief, motion, sensing, params, log, plan.world, on_checkpoint,
                 face_first=face_first)  # fmt: skip
+    if params.integrity is not None:
+        team.on_estimate = IntegrityMonitor(team)
     i = 1
     replans = 0
     try:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 
 
@@ -30,6 +31,9 @@ class ControllerParams:
         the paper's straight legs only.
     body_radius : float
         Radius of a member's body [mm] that routes keep from obstacles (0: points).
+    integrity : IntegrityParams or None
+        Consistency tests of every localization, their re-solve, and the lost-member
+        checks of the tether strategy; None: off (the estimates are used untested).
     """
 
     max_error: float = 1.0
@@ -39,3 +43,4 @@ class ControllerParams:
     max_sensor_corrections: int = 3
     routing: bool = True
     body_radius: float = 0.0
+    integrity: IntegrityParams | None = field(default_factory=IntegrityParams)
