@@ -286,7 +286,7 @@ class SensingSpec(_Spec):
     sensing_range: Annotated[Finite, Field(ge=1.0)] = _SENSING.sensing_range
     var_distance: Annotated[Finite, Field(ge=1e-4, le=1e6)] = _SENSING.var_distance
     var_bearing_deg2: Annotated[Finite, Field(ge=1e-4, le=400.0)] = _SENSING.var_bearing_deg2
-    dropout: Annotated[Finite, Field(ge=0.0, le=0.9)] = _SENSING.dropout
+    dropout: Annotated[Finite, Field(ge=0.0, le=0.99)] = _SENSING.dropout
     outlier_fraction: Annotated[Finite, Field(ge=0.0, le=0.5)] = _SENSING.outlier_fraction
     outlier_scale: Annotated[Finite, Field(ge=1.0, le=1000.0)] = _SENSING.outlier_scale
 
