@@ -68,9 +68,12 @@ def result_table(result: RunResult) -> Table:
     """
     t = Table(title=f"{result.scenario}: {result.strategy} (seed {result.seed}, "
                     f"estimator {result.estimator or '-'})")  # fmt: skip
-    for name in ("C", "point", "e_m initial", "e_m final", "ê_m", "b95", "e_l", "corr.",
-                 "connected", "tether"):  # fmt: skip
-        t.add_column(name, justify="left" if name in ("C", "point") else "right", no_wrap=True)
+    # Short two-line headers keep the table inside 80 columns; a narrower terminal folds a cell
+    # rather than cutting it to "…" (a number must never be shown truncated).
+    for name in ("C", "point", "e_m\ninitial", "e_m\nfinal", "ê_m", "b95", "e_l", "corr.",
+                 "conn.", "tether"):  # fmt: skip
+        t.add_column(name, justify="left" if name in ("C", "point") else "right",
+                     overflow="fold")
     for c in result.configurations:
         frac = "-" if c.connectivity_fraction is None else f"{c.connectivity_fraction:.0%}"
         held = "-" if c.tether_connected is None else ("yes" if c.tether_connected else "NO")
