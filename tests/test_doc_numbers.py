@@ -121,7 +121,7 @@ def test_an_edited_table_cell_is_caught(k: int) -> None:
 
 
 def test_an_edited_readme_range_is_caught(monkeypatch) -> None:
-    quote = "1.5–12.0 mm at C1–C8"
+    quote = "1.5–10.1 mm at C1–C8"
     monkeypatch.setattr(sys.modules[__name__], "README", _bump_last_digit(README, quote))
     with pytest.raises(AssertionError):
         test_readme_quotes_the_fig11_range_of_the_committed_summary()
