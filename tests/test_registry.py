@@ -12,6 +12,7 @@ from tetherswarm.experiments.studies import STUDIES
 
 
 def test_built_in_names() -> None:
+    assert registry.names("strategy") == ("inchworm", "open-loop", "static", "tether")
     assert registry.names("estimator") == ("joint", "paper")
     assert registry.names("backend") == ("irsim", "sim")
     assert {"fig8", "fig11", "fig16", "table1", "faults"} <= set(registry.names("study"))
@@ -50,7 +51,8 @@ def test_a_name_is_not_registered_twice_and_unknown_names_are_listed() -> None:
         del registry.Entries("estimator")["test-mine"]
     with pytest.raises(KeyError, match=r"estimator: unknown 'kalman'; known: joint, paper"):
         registry.make("estimator", "kalman")
-    with pytest.raises(ValueError, match="registry kind: must be one of estimator, backend, study"):
+    with pytest.raises(ValueError, match="registry kind: must be one of estimator, backend, "
+                                         "study, strategy, got 'planner'"):  # fmt: skip
         registry.names("planner")
 
 
@@ -82,3 +84,33 @@ def test_every_backend_is_a_swarm_io_with_a_truth_side(name: str) -> None:
     assert isinstance(swarm, Backend)
     assert np.array_equal(swarm.truth_X_GM(), X0)
     assert swarm.truth_alive().all() and swarm.roster.n_members == 3
+
+
+def test_every_strategy_is_driven_through_one_signature() -> None:
+    import inspect
+
+    from tetherswarm.control.strategies import Drive, Strategy
+
+    want = inspect.signature(Drive.__call__).parameters
+    for name in registry.names("strategy"):
+        entry = registry.make("strategy", name)
+        assert isinstance(entry, Strategy), name
+        got = inspect.signature(entry.drive).parameters
+        assert [(p.name, p.kind) for p in got.values()] == [
+            (p.name, p.kind) for p in want.values() if p.name != "self"
+        ], name
+    assert [n for n in registry.names("strategy") if registry.make("strategy", n).plans] == [
+        "tether"
+    ]
+    assert [n for n in registry.names("strategy")
+            if not registry.make("strategy", n).localizes] == ["open-loop"]  # fmt: skip
+
+
+def test_unknown_strategy_is_refused_with_the_registered_names() -> None:
+    from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+    from tetherswarm.experiments.single_run import run_scenario
+
+    setup = load_scenario(builtin_scenario_path("fig8")).setup()
+    with pytest.raises(ValueError, match=r"^strategy: must be one of inchworm, open-loop, "
+                                         r"static, tether, got 'teleport'$"):  # fmt: skip
+        run_scenario(setup, strategy="teleport")

@@ -1,4 +1,4 @@
-"""Registries: the one place where a name becomes an estimator, a backend or a study.
+"""Registries: the one place where a name becomes a strategy, an estimator, a backend or a study.
 
 Each *kind* maps names to entries. An entry is an object, or an entry point
 ``"package.module:attribute"`` that :func:`make` imports on first use, so registering a
@@ -9,6 +9,9 @@ The built-in entries are listed below, one line each; code elsewhere registers m
 
 Kinds and the protocol of their entries:
 
+- ``"strategy"``: a :class:`tetherswarm.control.strategies.Strategy`, whose ``drive`` has
+  the one signature of :class:`~tetherswarm.control.strategies.Drive`, ``(io, task, *,
+  on_checkpoint) -> RunLog``;
 - ``"estimator"``: a localization function with the signature of
   :func:`tetherswarm.estimation.joint.localize_joint`, ``(measurements, prior, world,
   sensing, params, members) -> Estimate``;
@@ -32,9 +35,15 @@ import importlib
 from collections.abc import Iterator, MutableMapping
 from typing import Any
 
-KINDS = ("estimator", "backend", "study")
+KINDS = ("estimator", "backend", "study", "strategy")
 
 _ENTRIES: dict[str, dict[str, Any]] = {
+    "strategy": {
+        "tether": "tetherswarm.control.strategies:TETHER",
+        "open-loop": "tetherswarm.control.strategies:OPEN_LOOP",
+        "static": "tetherswarm.control.strategies:STATIC",
+        "inchworm": "tetherswarm.control.strategies:INCHWORM",
+    },
     "estimator": {
         "paper": "tetherswarm.estimation.paper:localize_paper",
         "joint": "tetherswarm.estimation.joint:localize_joint",

@@ -20,11 +20,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm import registry
-from tetherswarm.control.baselines import run_open_loop, run_static, static_drop_points
-from tetherswarm.control.controller import initial_poses, run_tether_strategy
-from tetherswarm.control.inchworm import InchwormParams, run_inchworm
+from tetherswarm.control.controller import initial_poses
+from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.log import INTEGRITY_EVENTS, Checkpoint, Event, RunLog
 from tetherswarm.control.replanning import Replan, ReplanParams, TetherReplanner
+from tetherswarm.control.strategies import Strategy, Task
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.metrics import (
     localization_error,
@@ -45,7 +45,9 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
-STRATEGIES = ("tether", "open-loop", "static", "inchworm")
+#: The registered strategies, name -> :class:`~tetherswarm.control.strategies.Strategy`: a
+#: live view of the registry (kind ``"strategy"``).
+STRATEGIES = registry.Entries("strategy")
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +170,8 @@ class RunResult:
     Parameters
     ----------
     scenario : str
-    strategy : {"tether", "open-loop", "static", "inchworm"}
+    strategy : str
+        The registered strategy's name.
     seed : int or None
         Seed the simulator's stream came from (None: the caller gave a generator).
     estimator : str or None
@@ -396,7 +399,9 @@ def run_scenario(
     Parameters
     ----------
     setup : Setup
-    strategy : {"tether", "open-loop", "static", "inchworm"}
+    strategy : str
+        A registered strategy (:mod:`tetherswarm.registry`, kind ``"strategy"``): ``"tether"``,
+        ``"open-loop"``, ``"static"``, ``"inchworm"`` or one registered by other code.
     estimator : str, optional
         A registered estimator (:mod:`tetherswarm.registry`): overrides the set-up's
         localization method.
@@ -438,8 +443,8 @@ def run_scenario(
     ValueError
         Unknown strategy, estimator or backend.
     """
-    if strategy not in STRATEGIES:
-        raise ValueError(f"strategy: must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    if strategy not in registry.names("strategy"):
+        raise ValueError(registry.must_be("strategy", "strategy", strategy))
     if backend not in registry.names("backend"):
         raise ValueError(registry.must_be("backend", "backend", backend))
     if estimator is not None and estimator not in registry.names("estimator"):
@@ -448,6 +453,7 @@ def run_scenario(
     controller = setup.controller
     if estimator is not None:
         controller = replace(controller, localizer=replace(controller.localizer, method=estimator))
+    spec: Strategy = registry.make("strategy", strategy)
     if rng is None:
         seed = setup.seed if seed is None else seed
         rng = np.random.default_rng(seed)
@@ -457,16 +463,17 @@ def run_scenario(
     t0 = time.perf_counter()
     if progress is not None:
         progress("planning", 0)
-    if strategy == "tether" and plan is None:
-        plan = plan_tethers(setup.world.known(), configurations, setup.planner)
+    known = setup.world.known()
+    if spec.plans and plan is None:
+        plan = plan_tethers(known, configurations, setup.planner)
     t_plan = time.perf_counter() - t0
 
-    roster = setup.roster
-    if strategy == "static":
-        n_drops = len(static_drop_points(configurations, setup.planner.spacing)[0])
-        roster = Roster(setup.roster.n_robots, n_drops)
-    elif strategy == "inchworm":
-        roster = Roster(setup.roster.n_robots, 0)
+    task = Task(configurations=configurations, world=known, roster=setup.roster,
+                motion=setup.motion, sensing=setup.sensing, planner=setup.planner,
+                controller=controller,
+                inchworm=inchworm if inchworm is not None else setup.inchworm,
+                plan=plan if spec.plans else None)  # fmt: skip
+    roster = spec.team(task)
     X0 = initial_poses(configurations[0], roster)
     swarm_class = registry.make("backend", backend)  # adapters are imported only here, lazily
     sim: Backend = swarm_class(setup.world, roster, X0, motion=setup.motion,
@@ -483,7 +490,7 @@ def run_scenario(
         injector = _FaultInjector(sim, scheduled, setup.faults.sensor_failure_rate, fault_rng)
         io = injector
     slips: list[Any] = []
-    if strategy == "tether" and plan is not None:
+    if spec.plans and plan is not None:
         for ev in setup.events:
             k = int(ev.member[1:]) - 1
             if ev.kind == "switch_failure" and 0 <= k < roster.n_sensors:
@@ -527,29 +534,13 @@ def run_scenario(
     t0 = time.perf_counter()
     replanner: TetherReplanner | None = None
     aborted: RunAborted | None = None
-    if strategy == "tether":
-        assert plan is not None
-        if replanning:
-            replanner = TetherReplanner(plan, replan_params or ReplanParams())
-        try:
-            log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
-                                      params=controller, on_checkpoint=on_checkpoint,
-                                      replan=replanner)  # fmt: skip
-        except RunAborted as exc:
-            aborted = exc
-            log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
-    elif strategy == "open-loop":
-        log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint,
-                            world=setup.world.known())  # fmt: skip
-    elif strategy == "inchworm":
-        log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
-                           sensing=setup.sensing, params=controller,
-                           inchworm=inchworm if inchworm is not None else setup.inchworm,
-                           on_checkpoint=on_checkpoint)  # fmt: skip
-    else:
-        log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
-                         sensing=setup.sensing, planner=setup.planner, params=controller,
-                         on_checkpoint=on_checkpoint)  # fmt: skip
+    if spec.plans and plan is not None and replanning:
+        replanner = TetherReplanner(plan, replan_params or ReplanParams())
+    try:
+        log = spec.drive(io, replace(task, replan=replanner), on_checkpoint=on_checkpoint)
+    except RunAborted as exc:
+        aborted = exc
+        log = exc.partial if isinstance(exc.partial, RunLog) else RunLog(strategy)
     t_run = time.perf_counter() - t0
 
     contacts = _contact_counts(sim, setup.world)
@@ -607,7 +598,7 @@ def run_scenario(
         scenario=setup.name,
         strategy=strategy,
         seed=seed,
-        estimator=None if strategy == "open-loop" else controller.localizer.method,
+        estimator=controller.localizer.method if spec.localizes else None,
         backend=backend,
         p_m=motion_performance(e_final, travel) if e_final else float("nan"),
         configurations=tuple(results),
