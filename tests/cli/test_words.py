@@ -44,3 +44,28 @@ def test_experiment_json_prints_exactly_the_summary_it_wrote(tmp_path, capsys) -
     assert "2 trials computed" in captured.err
     assert main([*args, "--quiet"]) == 0  # resumed: nothing computed, nothing printed
     assert capsys.readouterr().out == ""
+
+
+def test_option_choices_help_and_completion_are_the_registered_names(capsys, monkeypatch) -> None:
+    import os
+    import subprocess
+    import sys
+
+    from tetherswarm import registry
+
+    monkeypatch.setenv("COLUMNS", "200")
+    assert main(["run", "--help"]) == 0
+    text = capsys.readouterr().out
+    for kind in ("strategy", "estimator", "backend"):
+        assert "<" + "|".join(registry.names(kind)) + ">" in text, kind
+    for option, value, names in (("--strategy", "teleport", "'inchworm', 'open-loop', 'static', "
+                                  "'tether'"), ("--backend", "gazebo", "'irsim', 'sim'"),
+                                 ("--estimator", "kalman", "'joint', 'paper'")):  # fmt: skip
+        assert main(["run", "fig8", option, value, "--dry-run"]) == 2
+        err = " ".join(capsys.readouterr().err.split())
+        assert f"Invalid value for '{option}'" in err and f"'{value}' is not one of {names}" in err
+    env = {**os.environ, "_TETHERSWARM_COMPLETE": "complete_bash",
+           "COMP_WORDS": "tetherswarm run fig8 --strategy ", "COMP_CWORD": "4"}  # fmt: skip
+    done = subprocess.run([sys.executable, "-m", "tetherswarm"], env=env, capture_output=True,
+                          text=True, timeout=120)  # fmt: skip
+    assert done.stdout.split() == list(registry.names("strategy")), done.stderr

@@ -373,7 +373,7 @@ MALFORMED: list[tuple[str, str, tuple[str, ...]]] = [
         (
             "seed: expected an integer, got 1.5",
             "swarm.n_robots: expected an integer, got 'ten'",
-            "controller.estimator: must be 'paper' or 'joint', got 'kalman'",
+            "controller.estimator: must be 'joint' or 'paper', got 'kalman'",
             "controller.robust: expected true or false, got 'yes' (YAML 1.1's yes/no/on/off "
             "are not booleans here: write true or false)",
             "world2: unknown key (did you mean 'world'?)",

@@ -11,8 +11,10 @@ import os
 import re
 import tempfile
 from collections.abc import Sequence
+from enum import StrEnum
 from pathlib import Path
 
+from tetherswarm import registry
 from tetherswarm.errors import TetherswarmError
 
 #: Exit statuses of every command (also in ``tetherswarm --help`` and the README).
@@ -37,6 +39,21 @@ FIGURE_FORMATS = ("png", "pdf", "svg", "jpg", "jpeg", "eps", "ps", "tif", "tiff"
 
 class ArgumentError(TetherswarmError):
     """A command-line argument that cannot work (exit status 2)."""
+
+
+def registered_choices(kind: str, name: str) -> type[StrEnum]:
+    """Return the choices of an option: a ``StrEnum`` of the registry's names of ``kind``.
+
+    Made when the command's module is imported, so a strategy, estimator or backend
+    registered before (a built-in one, or one of a module the user imported) is a choice:
+    ``--help``, shell completion and the refusal of an unknown name (exit status 2, naming
+    the option) list the registered names.
+
+    >>> [c.value for c in registered_choices("backend", "Backend")]
+    ['irsim', 'sim']
+    """
+    members = {value: value for value in registry.names(kind)}
+    return StrEnum(name, members)  # type: ignore[return-value]  # a class, made at run time
 
 
 def _nearest_existing(p: Path) -> Path:

@@ -1,7 +1,8 @@
 """``tetherswarm demo [--out DIR] [--seed N]``: the main job on the built-in default scenario.
 
 Plans the tethers of the default scenario (the paper's Fig. 11 set-up), runs the tether
-strategy and both baselines on the same seed, prints the comparison and writes, under
+strategy and every other registered strategy (the baselines) on the same seed, prints the
+comparison and writes, under
 ``DIR`` (default ``./tetherswarm-demo/``, never replaced without ``--force``): ``plan.png``,
 ``errors.png`` (motion error per configuration, all strategies), ``final-<strategy>.png``,
 ``result-<strategy>.json`` (with its ``.npz`` and ``.plan.json`` sidecars) and ``run.gif``
@@ -18,6 +19,7 @@ from rich.console import Console
 from rich.progress import Progress
 from rich.table import Table
 
+from tetherswarm import registry
 from tetherswarm.cli import app, fail
 from tetherswarm.cli.checks import MAX_SEED, check_output_dir
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
@@ -53,7 +55,7 @@ def demo(
         bool, typer.Option("--force", help="Replace a demo already in the output directory.")
     ] = False,
 ) -> None:
-    """Plan and run the default scenario with all three strategies; write pictures."""
+    """Plan and run the default scenario with every strategy; write pictures."""
     check_output_dir(out)
     from tetherswarm.experiments.result_files import write_result
     from tetherswarm.plotting.plan import save_plan_figure
@@ -67,15 +69,16 @@ def demo(
     out.mkdir(parents=True, exist_ok=True)
     results: dict[str, RunResult] = {}
     written: list[Path] = []
+    names = sorted(registry.names("strategy"), key=lambda name: name != "tether")  # tether first
     with Progress(console=console, transient=True) as progress:
-        task = progress.add_task("planning", total=2 + 2 * len(STRATEGIES))
+        task = progress.add_task("planning", total=2 + 2 * len(names))
         plan = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
         written.append(save_plan_figure(plan, out / "plan.png", scenario=setup.name))
         progress.advance(task)
-        for name in STRATEGIES:
+        for name in names:
             progress.update(task, description=f"running {name}")
             results[name] = run_scenario(setup, strategy=name, seed=seed,
-                                         plan=plan if name == "tether" else None,
+                                         plan=plan if STRATEGIES[name].plans else None,
                                          record_frames=name == "tether")  # fmt: skip
             progress.advance(task)
             progress.update(task, description=f"drawing {name}")

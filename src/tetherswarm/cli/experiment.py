@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 
+from tetherswarm import registry
 from tetherswarm.cli import app, fail
 from tetherswarm.cli.checks import (
     MAX_RUNS,
@@ -117,7 +118,10 @@ def experiment(
     ] = None,
     estimator: Annotated[
         str | None,
-        typer.Option(help="paper or joint (default: the study's; table1 and A1 run both)."),
+        typer.Option(
+            help=" or ".join(registry.names("estimator"))
+            + " (default: the study's; table1 and A1 run paper and joint)."
+        ),
     ] = None,
     scenario: Annotated[
         str | None, typer.Option(help="Scenario file replacing the study's built-in one.")

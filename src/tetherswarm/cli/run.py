@@ -10,15 +10,16 @@ from __future__ import annotations
 import json
 from enum import StrEnum
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
+from tetherswarm import registry
 from tetherswarm.cli import app, fail
-from tetherswarm.cli.checks import MAX_SEED, check_output_dir
+from tetherswarm.cli.checks import MAX_SEED, check_output_dir, registered_choices
 from tetherswarm.cli.progress import Status
 from tetherswarm.errors import RunAborted
 from tetherswarm.experiments.scenario import (
@@ -32,28 +33,24 @@ from tetherswarm.planning.types import Plan
 EXIT_INTEGRITY = 3
 
 
-class Strategy(StrEnum):
-    """Strategies of ``--strategy``."""
+if TYPE_CHECKING:  # the members are the registry's names, known when the module is imported
 
-    tether = "tether"
-    open_loop = "open-loop"
-    static = "static"
-    inchworm = "inchworm"
+    class Strategy(StrEnum):
+        """Strategies of ``--strategy``."""
 
+    class Estimator(StrEnum):
+        """Estimators of ``--estimator``."""
 
-class Estimator(StrEnum):
-    """Estimators of ``--estimator``."""
+    class Backend(StrEnum):
+        """Simulators of ``--backend``."""
 
-    paper = "paper"
-    joint = "joint"
+else:
+    Strategy = registered_choices("strategy", "Strategy")
+    Estimator = registered_choices("estimator", "Estimator")
+    Backend = registered_choices("backend", "Backend")
 
-
-class Backend(StrEnum):
-    """Simulators of ``--backend``."""
-
-    sim = "sim"
-    irsim = "irsim"
-
+DEFAULT_STRATEGY = Strategy("tether")
+DEFAULT_BACKEND = Backend("sim")
 
 
 def _mm(x: float | None) -> str:
@@ -241,7 +238,7 @@ def run(
     scenario: Annotated[str, typer.Argument(help="Scenario YAML file or built-in name.")],
     strategy: Annotated[
         Strategy, typer.Option("--strategy", help="Swarm-motion strategy.")
-    ] = Strategy.tether,
+    ] = DEFAULT_STRATEGY,
     estimator: Annotated[
         Estimator | None,
         typer.Option("--estimator", help="Localization method (default: the scenario's)."),
@@ -261,7 +258,7 @@ def run(
     animate: Annotated[bool, typer.Option("--animate", help="Also write run.gif.")] = False,
     backend: Annotated[
         Backend, typer.Option("--backend", help="Simulator: ours or IR-SIM.")
-    ] = Backend.sim,
+    ] = DEFAULT_BACKEND,
     overrides: Annotated[
         list[str] | None,
         typer.Option("--set", help="Override a scenario field, e.g. sensors.n_sensors=6."),
@@ -310,20 +307,24 @@ def run(
     with Status("run", enabled=not (quiet or as_json or dry_run)) as status:
         status.update("loading the scenario")
         sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
-        if backend is Backend.irsim:
+        if backend == "irsim":
             from tetherswarm.adapters.irsim import import_irsim
 
             import_irsim()  # a missing extra is reported before the run, not after planning
         setup = sc.setup()
         status.n = len(setup.configurations) - 1
+        spec = registry.make("strategy", strategy.value)
         plan = plan_text = None
         if plan_file is not None:
-            if strategy is not Strategy.tether:
-                raise fail(f"--plan: only the tether strategy executes a plan, not {strategy}")
+            if not spec.plans:
+                planners = [n for n in registry.names("strategy")
+                            if registry.make("strategy", n).plans]  # fmt: skip
+                raise fail(f"--plan: only the {' or '.join(planners)} strategy executes a plan, "
+                           f"not {strategy}")  # fmt: skip
             plan, plan_text = load_plan(plan_file)
             check_plan(plan, setup, plan_file)
         resolved_estimator = (
-            None if strategy is Strategy.open_loop
+            None if not spec.localizes
             else (estimator.value if estimator is not None else setup.controller.localizer.method)
         )  # fmt: skip
         resolved_seed = setup.seed if seed is None else seed

@@ -16,13 +16,17 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    GetCoreSchemaHandler,
+    GetJsonSchemaHandler,
     PrivateAttr,
     Strict,
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import CoreSchema, PydanticCustomError, core_schema
 
+from tetherswarm import registry
 from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.types import LocalizerParams
@@ -91,6 +95,40 @@ Name = Annotated[str, Strict(), Field(max_length=MAX_NAME)]
 Seed = Annotated[int, Strict(), Field(ge=0, le=MAX_SEED)]
 Point = Annotated[tuple[Finite, Finite], _n_numbers(2, "[x, y]")]
 Bounds = Annotated[tuple[Finite, Finite, Finite, Finite], _n_numbers(4, "[xmin, ymin, xmax, ymax]")]
+
+
+class Registered:
+    """Field metadata: the value is a name registered as ``kind`` (:mod:`tetherswarm.registry`).
+
+    ``Annotated[str, Registered("estimator")]`` acts as the literal of the registered names,
+    asked of the registry when a file is read and when the JSON Schema is made, so a name
+    registered after this module was imported is accepted and listed. A refusal reads as a
+    literal's: ``must be 'joint' or 'paper', got 'kalman'``.
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` if it is a registered name; raise a literal error otherwise."""
+        names = registry.names(self.kind)
+        if isinstance(value, str) and value in names:
+            return value
+        quoted = [repr(n) for n in names]
+        expected = " or ".join([", ".join(quoted[:-1]), quoted[-1]] if len(quoted) > 1 else quoted)
+        raise PydanticCustomError(
+            "literal_error", "Input should be {expected}", {"expected": expected}
+        )
+
+    def __get_pydantic_core_schema__(
+        self, source: Any, handler: GetCoreSchemaHandler
+    ) -> CoreSchema:
+        return core_schema.no_info_before_validator_function(self.check, handler(source))
+
+    def __get_pydantic_json_schema__(
+        self, schema: CoreSchema, handler: GetJsonSchemaHandler
+    ) -> JsonSchemaValue:
+        return {"enum": list(registry.names(self.kind)), "type": "string"}
 
 
 class _Spec(BaseModel):
@@ -340,7 +378,7 @@ class ControllerSpec(_Spec):
 
     max_error: Annotated[Finite, Field(ge=0.0)] = _CONTROLLER.max_error
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _CONTROLLER.max_corrections
-    estimator: Literal["paper", "joint"] = _LOCALIZER.method  # type: ignore[assignment]
+    estimator: Annotated[str, Registered("estimator")] = _LOCALIZER.method
     robust: Bool = _LOCALIZER.robust
     sensor_feedback: Bool = _CONTROLLER.sensor_feedback
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
