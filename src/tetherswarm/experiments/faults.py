@@ -40,7 +40,7 @@ from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.injectors import SwitchFailure
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow
-from tetherswarm.experiments.studies import content_hash, register
+from tetherswarm.experiments.studies import content_hash, paired_difference, register
 
 __all__ = ["FAULTS", "FAULT_KINDS", "SUCCESS_ERROR", "VARIANTS", "SwitchFailure", "run_variant"]
 
@@ -209,7 +209,36 @@ def _extras(
         ):
             cell = table.setdefault(kind, {}).setdefault(variant, {})
             cell[r["metric"]] = {"mean": r["mean"], "ci99": r["ci99"], "n": r["n"]}
+    for kind, cells in table.items():
+        cells["paired"] = paired_comparison(stored, kind)
     return {"faults": table}
+
+
+def paired_comparison(stored: Sequence[StoredRow], kind: str) -> dict[str, Any]:
+    """Run-by-run comparison of the two variants of ``kind`` on the same seeded trials.
+
+    ``success``: the trials that succeeded only with the remedy and only without it, and the
+    exact (binomial) McNemar p-value of that split; ``e_m_mean``: both medians and the
+    Wilcoxon signed-rank p-value of the paired differences (``with - without``), from
+    :func:`~tetherswarm.experiments.studies.paired_difference`.
+    """
+    from scipy.stats import binomtest
+
+    def per_trial(variant: str) -> dict[int, float]:
+        return {r.trial: float(v) for r in stored
+                if r.strategy == f"{kind}:{variant}" and r.configuration is None
+                and (v := r.metrics.get("success")) is not None}  # fmt: skip
+
+    with_, without = per_trial("with"), per_trial("without")
+    trials = sorted(set(with_) & set(without))
+    only_with = sum(1 for k in trials if with_[k] > without[k])
+    only_without = sum(1 for k in trials if without[k] > with_[k])
+    discordant = only_with + only_without
+    p_value = binomtest(only_with, discordant).pvalue if discordant else 1.0
+    success = {"n": len(trials), "only_with": only_with, "only_without": only_without,
+               "mcnemar_exact_p": float(p_value)}  # fmt: skip
+    error = paired_difference(list(stored), f"{kind}:with", f"{kind}:without", "e_m_mean")
+    return {"success": success, "e_m_mean": error}
 
 
 FAULTS = register(
