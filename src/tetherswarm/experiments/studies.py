@@ -295,14 +295,20 @@ def _extras_table1(
 
 
 def paired_difference(
-    stored: list[StoredRow], a: str, b: str, metric: str = "p_m", level: float = 0.99
+    stored: list[StoredRow],
+    a: str,
+    b: str,
+    metric: str = "p_m",
+    level: float = 0.99,
+    configuration: int | None = None,
 ) -> dict[str, Any]:
-    """Paired comparison of a per-run metric of strategies ``a`` and ``b`` on the same trials.
+    """Paired comparison of a metric of strategies ``a`` and ``b`` on the same trials.
 
     Every trial runs both strategies on the same path with the same noise seed, so the
     differences ``a - b`` per trial are the paired sample: their mean, the Student-t
     ``level`` interval of it, the two-sided paired t-test p-value, the fraction of trials in
-    which ``a`` was lower, both medians and the Wilcoxon signed-rank p-value.
+    which ``a`` was lower, both medians and the Wilcoxon signed-rank p-value. The metric is
+    the per-run one (``configuration=None``) or that of one configuration.
     """
     from scipy.stats import t as student_t
     from scipy.stats import wilcoxon
@@ -311,12 +317,14 @@ def paired_difference(
 
     def per_trial(strategy: str) -> dict[int, float]:
         return {r.trial: float(v) for r in stored
-                if r.strategy == strategy and r.configuration is None
+                if r.strategy == strategy and r.configuration == configuration
                 and (v := r.metrics.get(metric)) is not None}  # fmt: skip
 
     va, vb = per_trial(a), per_trial(b)
     trials = sorted(set(va) & set(vb))
     out: dict[str, Any] = {"a": a, "b": b, "metric": metric, "n": len(trials), "level": level}
+    if configuration is not None:
+        out["configuration"] = configuration
     if len(trials) < 2:
         return out
     d = np.array([va[k] - vb[k] for k in trials])
@@ -345,6 +353,23 @@ def _extras_per_configuration(
     return {"connected_fraction": connected} if connected else {}
 
 
+def _extras_fig16(
+    summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
+) -> dict[str, Any]:
+    """Fig. 16's extras: the tethers connected and static against mobile, run by run.
+
+    ``paired``: for ``p_m`` and ``e_m`` of every configuration, the paired comparison of the
+    static baseline (``a``) with the mobile tether (``b``) on the same seeded runs.
+    """
+    configurations = sorted({r.configuration for r in stored if r.configuration is not None})
+    paired = [paired_difference(stored, "static", "tether", "p_m")]
+    paired += [
+        paired_difference(stored, "static", "tether", "e_m", configuration=i)
+        for i in configurations
+    ]
+    return {**_extras_per_configuration(summary_rows, stored, prepared), "paired": paired}
+
+
 FIG8 = register(
     Study(
         name="fig8",
@@ -369,7 +394,7 @@ FIG16 = register(
         title="Fig. 16: motion error along the PTP path, static versus mobile sensors",
         trial=trial_fig16,
         prepare=_prepare_scenario("fig16", None),
-        extras=_extras_per_configuration,
+        extras=_extras_fig16,
     )
 )
 TABLE1 = register(
