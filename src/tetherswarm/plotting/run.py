@@ -7,7 +7,7 @@ matplotlib ``Axes`` (a new headless figure when none is given); nothing here use
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -210,6 +210,53 @@ def animation_frames(result: RunResult, max_frames: int = 120) -> list[Animation
     return out
 
 
+def _rgb_code(rgb: NDArray[np.uint8]) -> NDArray[np.int64]:
+    """Each colour of ``rgb (..., 3)`` as one integer ``0xRRGGBB``."""
+    c = rgb.astype(np.int64)
+    return (c[..., 0] << 16) | (c[..., 1] << 8) | c[..., 2]
+
+
+def gif_palette(images: Sequence[NDArray[np.uint8]], size: int = 256) -> NDArray[np.uint8]:
+    """Return the ``size`` most frequent colours ``(k, 3)`` of ``images``, exact, commonest first.
+
+    >>> img = np.zeros((2, 3, 3), np.uint8); img[0] = 255
+    >>> gif_palette([img], 2).tolist()
+    [[0, 0, 0], [255, 255, 255]]
+    """
+    codes, counts = np.unique(np.concatenate([_rgb_code(im).reshape(-1) for im in images]),
+                              return_counts=True)  # fmt: skip
+    top = codes[np.argsort(-counts, kind="stable")[:size]]
+    return np.stack([top >> 16, (top >> 8) & 255, top & 255], axis=-1).astype(np.uint8)
+
+
+def palette_image(rgb: NDArray[np.uint8], palette: NDArray[np.uint8]) -> Any:
+    """Return ``rgb (h, w, 3)`` as a PIL "P" image on ``palette (k, 3)``, nearest colour each.
+
+    Exact for the colours in the palette (Pillow's own mapping onto a given palette rounds
+    them on a coarse colour grid: white became (252, 252, 252)).
+
+    >>> img = np.array([[[255, 255, 255], [250, 10, 0]]], np.uint8)
+    >>> out = palette_image(img, np.array([[255, 255, 255], [255, 0, 0]], np.uint8))
+    >>> np.asarray(out).tolist(), np.asarray(out.convert("RGB")).tolist()
+    ([[0, 1]], [[[255, 255, 255], [255, 0, 0]]])
+    """
+    from PIL import Image
+
+    pal_code = _rgb_code(palette)
+    order = np.argsort(pal_code)
+    flat = _rgb_code(rgb).reshape(-1)
+    index = order[np.minimum(np.searchsorted(pal_code[order], flat), len(order) - 1)]
+    miss = np.flatnonzero(pal_code[index] != flat)
+    if len(miss):
+        d = rgb.reshape(-1, 3)[miss, None, :].astype(np.int64) - palette[None].astype(np.int64)
+        index[miss] = np.argmin((d**2).sum(axis=-1), axis=1)
+    img = Image.fromarray(index.astype(np.uint8).reshape(rgb.shape[:2]), mode="P")
+    full = np.zeros((256, 3), np.uint8)
+    full[: len(palette)] = palette
+    img.putpalette(full.tobytes())
+    return img
+
+
 def animate_run(
     result: RunResult,
     path: str | os.PathLike[str],
@@ -226,9 +273,12 @@ def animate_run(
     robots and sensors, the active tether, the controller's belief after its last
     localization and, in the title, the scenario, strategy, configuration and stage.
     ``progress(frame, total)`` is called as frames are written.
-    """
-    from matplotlib.animation import FuncAnimation, PillowWriter
 
+    The picture is drawn once without its moving parts (world, desired positions, axes,
+    legend); every frame restores that background and draws only the four moving artists and
+    the title over it (blitting), instead of redrawing the whole figure, twice, as
+    ``FuncAnimation.save`` does: the text of the axes and the legend was most of the time.
+    """
     picked = animation_frames(result, max_frames)
     world = result.world
     X_all = np.concatenate([f[2][:, :2] for f in result.frames])
@@ -239,9 +289,9 @@ def animate_run(
     pad = 0.08 * float(np.max(hi - lo)) + 50.0
     n_C = len(result.configurations)
 
-    ax = _new_axes((7.5, 5.0))
-    fig = ax.figure
-    assert isinstance(fig, Figure)
+    fig = Figure(figsize=(7.5, 5.0), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.subplots()
     draw_world(world, ax)
     for k, c in enumerate(result.configurations):
         ax.plot(c.p_GR_des[:, 0], c.p_GR_des[:, 1], ".", color="tab:blue", markersize=2,
@@ -251,16 +301,24 @@ def animate_run(
     ax.set_aspect("equal")
     ax.set_xlabel("x [mm]")
     ax.set_ylabel("y [mm]")
-    (rob,) = ax.plot([], [], "o", color="tab:red", markersize=4, label="robots (true)")
+    # animated=True: left out of the background, drawn by hand on every frame.
+    (rob,) = ax.plot([], [], "o", color="tab:red", markersize=4, label="robots (true)",
+                     animated=True)  # fmt: skip
     (est,) = ax.plot([], [], "+", color="k", markersize=5,
-                     label="robots (estimate, last fix)")  # fmt: skip
-    (sen,) = ax.plot([], [], "s", color="tab:green", markersize=4, label="sensors (true)")
-    (link,) = ax.plot([], [], "-", color="tab:green", linewidth=0.8, label="tether")
+                     label="robots (estimate, last fix)", animated=True)  # fmt: skip
+    (sen,) = ax.plot([], [], "s", color="tab:green", markersize=4, label="sensors (true)",
+                     animated=True)  # fmt: skip
+    (link,) = ax.plot([], [], "-", color="tab:green", linewidth=0.8, label="tether",
+                      animated=True)  # fmt: skip
     title = ax.set_title("", fontsize=9)
+    title.set_animated(True)
     ax.legend(loc="upper left", fontsize=6, framealpha=0.8)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
 
-    def update(k: int) -> tuple[Any, ...]:
-        f = picked[k]
+    images: list[NDArray[np.uint8]] = []
+    for k, f in enumerate(picked):
+        canvas.restore_region(background)
         rob.set_data(f.p_GR[:, 0], f.p_GR[:, 1])
         sen.set_data(f.p_GS[:, 0], f.p_GS[:, 1])
         link.set_data(f.p_chain[:, 0], f.p_chain[:, 1])
@@ -271,10 +329,19 @@ def animate_run(
         stage = STAGE_NAMES.get(f.stage, f.stage)
         title.set_text(f"{result.scenario}: {result.strategy}, seed {result.seed}, "
                        f"C{f.configuration}/{n_C} {stage}")  # fmt: skip
-        return rob, sen, link, est, title
-
-    anim = FuncAnimation(fig, update, frames=len(picked), blit=False)
+        for artist in (rob, est, sen, link, title):  # the order a full draw would use
+            ax.draw_artist(artist)
+        images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+        if progress is not None:
+            progress(k, len(picked))
+    # One palette for the whole GIF (quantizing every frame on its own was as slow as all
+    # the drawing): the 256 most frequent colours of the first, middle and last frames,
+    # exact, so white stays white and the markers keep their colours; other (anti-aliased)
+    # pixels take the nearest palette colour.
+    palette = gif_palette([images[0], images[len(images) // 2], images[-1]])
+    frames = [palette_image(im, palette) for im in images]
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi, progress_callback=progress)
+    frames[0].save(out, format="GIF", save_all=True, append_images=frames[1:],
+                   duration=int(1000 / fps), loop=0)  # fmt: skip
     return out
