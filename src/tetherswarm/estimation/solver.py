@@ -3,12 +3,14 @@
 :func:`solve` minimises the whitened cost of :mod:`tetherswarm.estimation.factors` by
 Levenberg-Marquardt on the normal equations: dense linear algebra for small problems
 (:data:`DENSE_LIMIT` unknowns), otherwise a banded Cholesky after reverse Cuthill-McKee
-(:class:`BandSystem`) or, for wide bands, a sparse LU (``scipy.sparse.linalg.splu``) — not
-scipy's ``least_squares``, whose default lsmr tolerances stop early on 1,000-pose problems.
-Start poses of motion priors coupled to nothing else are eliminated block by block in every
-step (a Schur complement). :func:`marginal_blocks` gives the marginal covariances, the 3x3
-diagonal blocks of the inverse information, by a banded selected inversion (Takahashi) or
-block-column solves from one factorisation; :func:`factor_solve` solves one SPD system.
+(:class:`BandSystem`) or, for bands too wide for it (teams of several thousand), a
+supernodal Cholesky in nested-dissection order (:mod:`tetherswarm.estimation.supernodal`,
+its ordering computed once per problem) — not scipy's ``least_squares``, whose default lsmr
+tolerances stop early on 1,000-pose problems. Start poses of motion priors coupled to
+nothing else are eliminated block by block in every step (a Schur complement).
+:func:`marginal_blocks` gives the marginal covariances, the 3x3 diagonal blocks of the
+inverse information, by a selected inversion (Takahashi) on the banded or the supernodal
+factor; :func:`factor_solve` solves one SPD system.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from tetherswarm.estimation.factors import (
     normal_equations,
     robust_cost,
 )
+from tetherswarm.estimation.supernodal import Factor, Symbolic
 from tetherswarm.geometry.se2 import wrap_angle
 
 FloatArray = NDArray[np.float64]
@@ -126,16 +129,52 @@ def _lu_solve(A: sp.csc_matrix, b: FloatArray) -> FloatArray:
     return lu.solve(b)
 
 
+class _Supernodal:
+    """The supernodal Cholesky of the LM steps whose band is too wide, ordered once.
+
+    ``groups`` are the columns of one unknown (a pose, a point), kept together by the
+    ordering; the pattern of ``H`` is the same at every iteration, so is the ordering.
+    """
+
+    def __init__(self, groups: IntArray) -> None:
+        self.groups = groups
+        self.symbolic: Symbolic | None = None
+
+    def solve(self, H: sp.csc_matrix, g: FloatArray, shift: FloatArray) -> FloatArray:
+        if self.symbolic is None or self.symbolic.n != H.shape[0]:
+            self.symbolic = Symbolic.analyse(H, self.groups)
+        return Factor(H, self.symbolic, shift).solve(g)
+
+
 def _sparse_step(
-    H: sp.csc_matrix, g: FloatArray, shift: FloatArray, band: BandSystem | None
-) -> FloatArray:
-    """``(H + diag(shift))^-1 g``: banded Cholesky, or sparse LU if the band is too wide."""
+    H: sp.csc_matrix, g: FloatArray, shift: FloatArray, band: BandSystem | None,
+    chol: _Supernodal | None = None,
+) -> FloatArray:  # fmt: skip
+    """``(H + diag(shift))^-1 g``: banded Cholesky, or the supernodal one if the band is wide.
+
+    The supernodal Cholesky is ``chol``; sparse LU if neither is numerically positive definite.
+    """
     if band is not None and band.ok:
         try:
             return band.solve(g, shift)
         except np.linalg.LinAlgError:
             pass  # not numerically positive definite: let the LU decide
+    elif chol is not None:
+        try:
+            return chol.solve(H, g, shift)
+        except np.linalg.LinAlgError:
+            pass
     return _lu_solve((H + sp.diags(shift, format="csc")).tocsc(), g)
+
+
+def _column_groups(layout: Layout, k: int) -> IntArray:
+    """Group the columns of each pose, point and start pose among the first ``k`` columns."""
+    parts = [layout.pose_cols, layout.start_cols]
+    if len(layout.point_cols):
+        parts.append(np.pad(layout.point_cols, ((0, 0), (0, 1)), constant_values=-1))
+    g = np.vstack([np.asarray(p, dtype=np.int64).reshape(-1, 3) for p in parts])
+    g = np.where(g < k, g, -1)
+    return g[(g >= 0).any(axis=1)]
 
 
 class _Reduced:
@@ -288,6 +327,9 @@ def solve(
     it = 0
     perm: IntArray | None = None
     private = motion is not None and layout.n_private > 0
+    chol = None if dense else _Supernodal(
+        _column_groups(layout, n_var - 3 * layout.n_private if private else n_var)
+    )
     H, g = normal_equations(
         r, rows, cols, vals, n_var, huber_weights(r, nm, k), dense, pattern
     )
@@ -313,12 +355,12 @@ def solve(
                 else:
                     band = BandSystem(Hr, perm)
                     perm = band.perm
-                    dk = -_sparse_step(Hr, gr, shift, band)
+                    dk = -_sparse_step(Hr, gr, shift, band, chol)
                 delta = red.back(dk, Ci)
             elif dense:
                 delta = -factor_solve(H + np.diag(lam * dH), g)
             else:
-                delta = -_sparse_step(H, g, lam * dH, band)
+                delta = -_sparse_step(H, g, lam * dH, band, chol)
             Xn, Qn, Sn = _apply(X, Q, S, delta, layout)
             rn, _, _, vals_n, _ = linearize(
                 Xn, Qn, graph, prior, layout, motion, Sn, joint, pattern
@@ -353,8 +395,12 @@ def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatAr
     as a band (LAPACK ``pbtrf``); the band of the inverse then follows from the Takahashi
     recurrence ``Z[j+1:, j] = -Z[j+1:, j+1:] l_j``, ``Z[j, j] = 1/L_jj^2 - l_j . Z[j+1:, j]``
     (``l_j`` column ``j`` of ``L`` below the diagonal over ``L_jj``), in ``O(n w^2)`` for
-    bandwidth ``w`` — near-linear for teams spread in the plane. Very wide bands fall back to
-    solving for the block unit vectors in batches from one sparse LU.
+    bandwidth ``w``. Bands beyond the budget (teams of several thousand: ``w`` grows as the
+    square root of the team) use the same recurrence on a supernodal factor in
+    nested-dissection order instead (:meth:`~tetherswarm.estimation.supernodal.Factor.
+    diagonal_blocks`), whose blocks of ``cols`` the ordering keeps together; if that factor
+    is not numerically positive definite, the blocks come from solves with the block unit
+    vectors from one sparse LU.
 
     Returns
     -------
@@ -388,7 +434,11 @@ def marginal_blocks(info: FloatArray | sp.csc_matrix, cols: IntArray) -> FloatAr
         lo = np.minimum(q[:, :, None], q[:, None, :])
         blocks = Zb[np.minimum(dq, w), lo]
         return np.asarray(blocks * (valid[:, :, None] & valid[:, None, :]), dtype=float)
-    return _marginal_blocks_by_solves(info, cols)
+    try:
+        factor = Factor(info, Symbolic.analyse(info, cols))
+    except np.linalg.LinAlgError:
+        return _marginal_blocks_by_solves(info, cols)
+    return factor.diagonal_blocks(cols)
 
 
 def _banded_inverse_band(Hp: sp.coo_matrix, w: int) -> FloatArray:
