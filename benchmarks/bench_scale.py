@@ -11,7 +11,10 @@ reports its own wall times and peak memory (``resource.getrusage`` max RSS, and 
   rejection sampling, quadratic);
 - ``plan``: ``plan_tethers`` of the 5 configurations (the planner sees only their poses);
 - ``localize``: one ``joint`` localization of all ``n`` robots (and the home base) at C_0,
-  from the simulator's readings and a prior of truth + ``N(0, diag(15^2, 15^2, 0.1^2))``.
+  from the simulator's readings and a prior of truth + ``N(0, diag(15^2, 15^2, 0.1^2))``;
+  split into the LM solve (``solve``) and the marginal covariances (``marginals``,
+  ``solver.marginal_blocks``), each in wall and process CPU time (CPU is the fairer number
+  on a shared machine).
 
 Prints a table and the log-log exponent of each stage between consecutive sizes and over
 the whole range (one run, no repeats: quote it with the machine's load). Never asserts.
@@ -91,9 +94,24 @@ def one(n: int) -> dict[str, float]:
     Xp = X + rng.normal(size=X.shape) * np.array([15.0, 15.0, 0.1])
     Xp[0] = 0.0
     prior = Belief(Xp, cov, np.full(m, 100.0))
-    t0 = time.perf_counter()
+    import tetherswarm.estimation.joint as joint_module
+
+    def timed(name: str, f):  # noqa: ANN001, ANN202 (a benchmark's wrapper)
+        def g(*a, **k):  # noqa: ANN002, ANN003, ANN202
+            w0, c0 = time.perf_counter(), time.process_time()
+            res = f(*a, **k)
+            out[f"{name}_s"] = out.get(f"{name}_s", 0.0) + time.perf_counter() - w0
+            out[f"{name}_cpu_s"] = out.get(f"{name}_cpu_s", 0.0) + time.process_time() - c0
+            return res
+
+        return g
+
+    joint_module.solve = timed("solve", joint_module.solve)
+    joint_module.marginal_blocks = timed("marginals", joint_module.marginal_blocks)
+    t0, c0 = time.perf_counter(), time.process_time()
     est = localize(meas, prior, world, sensing, LocalizerParams(method="joint"))
     out["localize_s"] = time.perf_counter() - t0
+    out["localize_cpu_s"] = time.process_time() - c0
     out["localized"] = int(est.localized.sum())
     err = np.hypot(*(est.X_GM[:, :2] - X[:, :2]).T)
     out["rms_err_mm"] = float(np.sqrt(np.mean(err[est.localized] ** 2)))
@@ -112,10 +130,12 @@ def main(sizes: list[int]) -> None:
         r = rows[-1]
         print(f"n={r['n']:>6}  topology {r['topology_s']:7.2f} s  plan {r['plan_s']:7.2f} s "
               f"({r['tethers']} tethers)  sense {r['sense_s']:6.2f} s  localize "
-              f"{r['localize_s']:7.2f} s ({r['localized']} localized, rms {r['rms_err_mm']:.2f} "
-              f"mm)  peak RSS {r['maxrss_MB']:7.0f} MB  tracemalloc peak "
+              f"{r['localize_s']:7.2f} s (CPU {r['localize_cpu_s']:.2f}: solve "
+              f"{r['solve_cpu_s']:.2f}, marginals {r['marginals_cpu_s']:.2f}; {r['localized']} "
+              f"localized, rms {r['rms_err_mm']:.2f} mm)  peak RSS {r['maxrss_MB']:7.0f} MB  tracemalloc peak "
               f"{r['tracemalloc_peak_MB']:7.0f} MB", flush=True)  # fmt: skip
-    keys = ["plan_s", "sense_s", "localize_s", "maxrss_MB", "tracemalloc_peak_MB"]
+    keys = ["plan_s", "sense_s", "localize_s", "localize_cpu_s", "solve_cpu_s",
+            "marginals_cpu_s", "maxrss_MB", "tracemalloc_peak_MB"]  # fmt: skip
 
     def slope(a: dict, b: dict, k: str) -> float:
         return math.log(b[k] / a[k]) / math.log(b["n"] / a["n"])

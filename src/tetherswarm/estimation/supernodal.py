@@ -11,7 +11,8 @@ separates, recursively; the factor then only fills within the separators' fronts
 
 :class:`Symbolic` holds the ordering and the structure (which depend on the sparsity
 pattern only, so an LM solve computes them once); :class:`Factor` is the numeric factor
-``H[p][:, p] = L L^T`` computed front by front (multifrontal, dense BLAS-3 per supernode),
+``H[p][:, p] = L L^T`` computed front by front (multifrontal, dense BLAS-3 per supernode,
+fronts kept as lower triangles),
 with :meth:`Factor.solve` and :meth:`Factor.diagonal_blocks`, the diagonal blocks of
 ``H^-1`` by the Takahashi recurrence on the factor's own structure:
 ``Z_SJ = -Z_SS L_SJ L_JJ^-1``, ``Z_JJ = (L_JJ L_JJ^T)^-1 - (L_SJ L_JJ^-1)^T Z_SJ``, where
@@ -28,6 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg.blas import dsyrk
 from scipy.sparse.csgraph import connected_components, shortest_path
 
 FloatArray = NDArray[np.float64]
@@ -189,10 +191,10 @@ class Factor:
             F[pos[ri[keep]], ci[keep]] = Hp.data[lo:hi][keep]
             if diag_shift is not None:
                 F[np.arange(nj), np.arange(nj)] += diag_shift[j0:j1]
+            flat = F.reshape(-1)
             for c in sym.children[s]:
-                bc = sym.below[c]
-                pc = pos[bc]
-                F[np.ix_(pc, pc)] += update.pop(c)
+                pc = pos[sym.below[c]]
+                flat[(pc[:, None] * r + pc[None, :]).reshape(-1)] += update.pop(c).reshape(-1)
             try:
                 L_JJ = cholesky(F[:nj, :nj], lower=True, check_finite=False)
             except np.linalg.LinAlgError:
@@ -201,9 +203,9 @@ class Factor:
                 raise np.linalg.LinAlgError(str(exc)) from exc
             if len(b):
                 L_SJ = solve_triangular(L_JJ, F[nj:, :nj].T, lower=True, check_finite=False).T
-                U = F[nj:, nj:]
-                U -= L_SJ @ L_SJ.T
-                update[s] = U
+                # Only the lower triangle of a front is ever read (potrf, the block below).
+                U = dsyrk(-1.0, L_SJ, beta=1.0, c=F[nj:, nj:], lower=1)
+                update[s] = np.ascontiguousarray(U)
                 self.L.append(np.vstack([L_JJ, L_SJ]))
             else:
                 self.L.append(L_JJ)
