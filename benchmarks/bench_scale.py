@@ -96,8 +96,8 @@ def one(n: int) -> dict[str, float]:
     prior = Belief(Xp, cov, np.full(m, 100.0))
     import tetherswarm.estimation.joint as joint_module
 
-    def timed(name: str, f):  # noqa: ANN001, ANN202 (a benchmark's wrapper)
-        def g(*a, **k):  # noqa: ANN002, ANN003, ANN202
+    def timed(name: str, f):
+        def g(*a, **k):
             w0, c0 = time.perf_counter(), time.process_time()
             res = f(*a, **k)
             out[f"{name}_s"] = out.get(f"{name}_s", 0.0) + time.perf_counter() - w0
@@ -132,8 +132,8 @@ def main(sizes: list[int]) -> None:
               f"({r['tethers']} tethers)  sense {r['sense_s']:6.2f} s  localize "
               f"{r['localize_s']:7.2f} s (CPU {r['localize_cpu_s']:.2f}: solve "
               f"{r['solve_cpu_s']:.2f}, marginals {r['marginals_cpu_s']:.2f}; {r['localized']} "
-              f"localized, rms {r['rms_err_mm']:.2f} mm)  peak RSS {r['maxrss_MB']:7.0f} MB  tracemalloc peak "
-              f"{r['tracemalloc_peak_MB']:7.0f} MB", flush=True)  # fmt: skip
+              f"localized, rms {r['rms_err_mm']:.2f} mm)  peak RSS {r['maxrss_MB']:7.0f} MB  "
+              f"tracemalloc peak {r['tracemalloc_peak_MB']:7.0f} MB", flush=True)  # fmt: skip
     keys = ["plan_s", "sense_s", "localize_s", "localize_cpu_s", "solve_cpu_s",
             "marginals_cpu_s", "maxrss_MB", "tracemalloc_peak_MB"]  # fmt: skip
 
