@@ -41,6 +41,7 @@ from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.factors import (
     GaussPrior,
     Graph,
+    JointPrior,
     Layout,
     huber_weights,
     linearize,
@@ -48,7 +49,7 @@ from tetherswarm.estimation.factors import (
     robust_cost,
 )
 from tetherswarm.estimation.problem import anchored, floor_cov, prepare
-from tetherswarm.estimation.solver import DENSE_LIMIT, factor_solve, marginal_blocks, solve
+from tetherswarm.estimation.solver import marginal_blocks, solve
 from tetherswarm.estimation.types import Estimate, LocalizerParams
 from tetherswarm.geometry.se2 import wrap_angle
 from tetherswarm.interface.swarm_io import HOME, Measurements
@@ -199,65 +200,6 @@ def _localize_sub_swarm(
     )
 
 
-def _lm(
-    x0: FloatArray,
-    lin: Callable[[FloatArray], tuple[FloatArray, sp.csr_matrix, int]],
-    free: NDArray[np.bool_],
-    params: LocalizerParams,
-) -> tuple[FloatArray, FloatArray | sp.csc_matrix, float, int]:
-    """Levenberg-Marquardt on poses ``x (b, 3)``; ``free (b,)``; returns x, info, cost, it."""
-    k = params.huber_threshold if params.robust else None
-    cols = np.full(x0.shape, -1, dtype=np.int64)
-    cols[free] = np.arange(3 * int(free.sum())).reshape(-1, 3)
-    n_var = 3 * int(free.sum())
-    dense = n_var <= DENSE_LIMIT
-
-    def normal(
-        r: FloatArray, J: sp.csr_matrix, nm: int
-    ) -> tuple[FloatArray | sp.csc_matrix, FloatArray]:
-        w = np.sqrt(huber_weights(r, nm, k))
-        Jw = sp.diags(w) @ J
-        H = (Jw.T @ Jw).tocsc()
-        return (H.toarray() if dense else H), np.asarray(Jw.T @ (w * r))
-
-    x = x0.copy()
-    r, J, nm = lin(x)
-    cost = robust_cost(r, nm, k)
-    H, g = normal(r, J, nm)
-    if n_var == 0:
-        return x, H, cost, 0
-    lam, it = 1e-6, 0
-    while it < params.max_iterations:
-        it += 1
-        dH = np.asarray(H.diagonal()).copy()
-        dH = np.maximum(dH, 1e-12 * max(float(dH.max()), 1.0))
-        accepted = False
-        for _ in range(12):
-            if dense:
-                A: FloatArray | sp.csc_matrix = np.asarray(H) + np.diag(lam * dH)
-            else:
-                A = sp.csc_matrix(H + sp.diags(lam * dH, format="csc"))
-            delta = -factor_solve(A, g)
-            xn = x.copy()
-            xn[free] += delta[cols[free]]
-            xn[:, 2] = wrap_angle(xn[:, 2])
-            rn, Jn, _ = lin(xn)
-            cn = robust_cost(rn, nm, k)
-            if np.isfinite(cn) and cn <= cost:
-                accepted = True
-                break
-            lam *= 10.0
-        if not accepted:
-            break
-        decrease = cost - cn
-        x, r, J, cost = xn, rn, Jn, cn
-        lam = max(lam * 0.1, 1e-9)
-        H, g = normal(r, J, nm)
-        if decrease <= 1e-10 * max(cost, 1e-300) or float(np.abs(delta).max()) < 1e-9:
-            break
-    return x, H, cost, it
-
-
 def localize_dac(
     measurements: Measurements,
     prior: Belief,
@@ -335,33 +277,20 @@ def localize_dac(
             total_it += it
         sub_rows = [(b_local[sub.idx[sub.bnd]], sub) for sub in subs]
 
-        # 3. Leaders combine over the boundary members.
-        def lin(x: FloatArray) -> tuple[FloatArray, sp.csr_matrix, int]:
-            r, rows, cc, vals, nm = linearize(x, Q, cross_graph, GaussPrior.none(), layout)
-            rs, rr, rc, rv = [r], [rows], [cc], [vals]
-            base = len(r)
-            for bl, sub in sub_rows:  # noqa: B023 (used within this pass only)
-                e = x[bl] - sub.target_B
-                e[:, 2] = wrap_angle(e[:, 2])
-                res = sub.sqrt_info_B @ e.reshape(-1)
-                c = cols[bl].reshape(-1)
-                R_, C_ = np.meshgrid(base + np.arange(len(res)), c, indexing="ij")
-                ok = C_ >= 0
-                rr.append(R_[ok])
-                rc.append(C_[ok])
-                rv.append(sub.sqrt_info_B[ok])
-                rs.append(res)
-                base += len(res)
-            J = sp.csr_matrix(
-                (np.concatenate(rv), (np.concatenate(rr), np.concatenate(rc))),
-                shape=(base, n_var),
-            )
-            return np.concatenate(rs), J, nm
-
+        # 3. Leaders combine over the boundary members: the readings between sub-swarms
+        # and with landmarks, and each sub-swarm's Gaussian on its boundary members.
+        gaussians = [
+            JointPrior(bl, np.full(len(bl), -1, dtype=np.int64), sub.target_B, sub.sqrt_info_B)
+            for bl, sub in sub_rows
+        ]
         x0 = X[B].copy()
         if prep.home >= 0:
             x0[b_local[prep.home]] = 0.0
-        xB, info, cost2, it2 = _lm(x0, lin, free, params)
+        combined = solve(
+            x0, Q, cross_graph, GaussPrior.none(), layout,
+            max_iterations=params.max_iterations, huber_threshold=huber, joint=gaussians,
+        )  # fmt: skip
+        xB, info, cost2, it2 = combined.X, combined.info, combined.cost, combined.iterations
         total_it += it2
         total_cost = pass_cost + cost2
         X[B] = xB

@@ -21,6 +21,7 @@ landmark points:
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -302,7 +303,7 @@ def linearize(
     layout: Layout,
     motion: MotionPrior | None = None,
     S: FloatArray | None = None,
-    joint: JointPrior | None = None,
+    joint: JointPrior | Sequence[JointPrior] | None = None,
     pattern: Pattern | None = None,
 ) -> tuple[FloatArray, IntArray, IntArray, FloatArray, int]:
     """Whitened residuals and Jacobian triplets at poses, points and start poses.
@@ -316,7 +317,7 @@ def linearize(
         Residuals: reading ``e`` gives rows ``2e`` (distance) and ``2e + 1`` (bearing), then
         three rows per Gaussian prior, then per motion prior three rows of its start pose's
         Gaussian and three of its command's noise draws, then ``3k`` rows of the ``joint``
-        prior.
+        prior (of each in turn, if several: one Gaussian per group of poses).
     rows, cols, vals : ndarrays
         Nonzeros of the Jacobian ``dr/dx`` over the free coordinates (no duplicates).
     n_meas_rows : int
@@ -340,7 +341,7 @@ def linearize_pattern(
     layout: Layout,
     motion: MotionPrior | None = None,
     S: FloatArray | None = None,
-    joint: JointPrior | None = None,
+    joint: JointPrior | Sequence[JointPrior] | None = None,
 ) -> tuple[FloatArray, FloatArray, int, Pattern]:
     """:func:`linearize`, returning ``(r, vals, n_meas_rows, pattern)`` with the pattern."""
     r, R, C, V, keep, n_meas = _linearize(X, Q, graph, prior, layout, motion, S, joint, None)
@@ -357,7 +358,7 @@ def _linearize(
     layout: Layout,
     motion: MotionPrior | None,
     S: FloatArray | None,
-    joint: JointPrior | None,
+    joint: JointPrior | Sequence[JointPrior] | None,
     pattern: Pattern | None,
 ) -> tuple[
     FloatArray, IntArray | None, IntArray | None, FloatArray, NDArray[np.bool_] | None, int
@@ -431,25 +432,25 @@ def _linearize(
                 np.repeat(layout.pose_cols[motion.idx][:, None, :], 3, axis=1).reshape(-1)
             )
         vals += [dz_s.reshape(-1), dz_x.reshape(-1)]
-    if joint is not None and len(joint):
-        k = len(joint)
-        on_pose = joint.pose_idx >= 0
+    for jp in _joints(joint):
+        k = len(jp)
+        on_pose = jp.pose_idx >= 0
         v = np.empty((k, 3))
         vcols = np.empty((k, 3), dtype=np.int64)
-        v[on_pose] = X[joint.pose_idx[on_pose]]
-        vcols[on_pose] = layout.pose_cols[joint.pose_idx[on_pose]]
+        v[on_pose] = X[jp.pose_idx[on_pose]]
+        vcols[on_pose] = layout.pose_cols[jp.pose_idx[on_pose]]
         if (~on_pose).any():
             assert S is not None
-            v[~on_pose] = S[joint.start_idx[~on_pose]]
-            vcols[~on_pose] = layout.start_cols[joint.start_idx[~on_pose]]
-        err = v - joint.mean
+            v[~on_pose] = S[jp.start_idx[~on_pose]]
+            vcols[~on_pose] = layout.start_cols[jp.start_idx[~on_pose]]
+        err = v - jp.mean
         err[:, 2] = wrap_angle(err[:, 2])
-        r.append(joint.sqrt_info @ err.reshape(-1))
+        r.append(jp.sqrt_info @ err.reshape(-1))
         if index:
             jbase = sum(len(x) for x in r) - 3 * k
             rows.append(np.repeat(jbase + np.arange(3 * k), 3 * k))
             cols.append(np.tile(vcols.reshape(-1), 3 * k))
-        vals.append(joint.sqrt_info.reshape(-1))
+        vals.append(jp.sqrt_info.reshape(-1))
     V = np.concatenate(vals)
     if not index:
         return np.concatenate(r), None, None, V, None, 2 * e
@@ -457,6 +458,14 @@ def _linearize(
     C = np.concatenate(cols)
     keep = C >= 0
     return np.concatenate(r), R, C, V, keep, 2 * e
+
+
+def _joints(joint: JointPrior | Sequence[JointPrior] | None) -> list[JointPrior]:
+    """List the non-empty joint priors of ``joint`` (one, several, or None)."""
+    if joint is None:
+        return []
+    many = [joint] if isinstance(joint, JointPrior) else list(joint)
+    return [jp for jp in many if len(jp)]
 
 
 def huber_weights(r: FloatArray, n_meas: int, k: float | None) -> FloatArray:

@@ -15,6 +15,7 @@ factor; :func:`factor_solve` solves one SPD system.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -277,7 +278,7 @@ def solve(
     huber_threshold: float | None = None,
     tolerance: float = 1e-10,
     motion: MotionPrior | None = None,
-    joint: JointPrior | None = None,
+    joint: JointPrior | Sequence[JointPrior] | None = None,
 ) -> Solution:
     """Levenberg-Marquardt from ``X0 (m, 3)``, ``Q0 (k, 2)`` on the whitened problem.
 
@@ -290,8 +291,8 @@ def solve(
     motion : MotionPrior, optional
         Exact motion priors; their start poses (columns ``layout.start_cols``) start at
         their prior means.
-    joint : JointPrior, optional
-        A Gaussian over several poses (and start poses) at once.
+    joint : JointPrior or sequence of JointPrior, optional
+        A Gaussian over several poses (and start poses) at once, or several such.
     max_iterations : int
         Cap on linearisations.
     huber_threshold : float or None
