@@ -11,7 +11,9 @@ from hypothesis import event, given, settings
 from hypothesis import strategies as st
 from shapely.geometry import Point, Polygon
 
+from tetherswarm.experiments.recording import RunRecorder
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.observer import Tags
 from tetherswarm.interface.swarm_io import Commands, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -409,31 +411,38 @@ def test_chain_holds_equals_brute_force(seed: int) -> None:
         assert holds == reference_chain_holds(sim, world, chain, cp)
 
 
-def test_connectivity_is_sampled_during_every_tagged_move() -> None:
+def test_connectivity_is_sampled_for_the_announced_chain_not_the_commanded_one() -> None:
     sim = make_sim(chain_world(), ROBOTS, SENSORS, noise=MotionNoise.noiseless(),
                    samples_per_command=8)  # fmt: skip
+    recorder = RunRecorder(sim)
     chain = (4, 5, 6)
-    tags = dict(stage="initial", configuration=1, connectivity_point="L0", chain=chain)
-    sim.execute(Commands([1, 2, 3], np.zeros(3), np.full(3, 30.0), **tags))
-    assert len(sim.log.connectivity) == 8
-    assert all(s.connected for s in sim.log.connectivity)
-    assert {(s.stage, s.configuration, s.connectivity_point) for s in sim.log.connectivity} == {
+    # The commands carry no tags at all: the announcement alone names the chain.
+    recorder.announce(Tags("initial", 1, "L0", chain))
+    sim.execute(Commands([1, 2, 3], np.zeros(3), np.full(3, 30.0)))
+    samples = recorder.connectivity
+    assert len(samples) == 8
+    assert all(s.connected for s in samples)
+    assert {(s.stage, s.configuration, s.connectivity_point) for s in samples} == {
         ("initial", 1, "L0")
     }
     # The robots drive out of reach of S3 (at x = 450): the chain breaks during the move.
-    tags = dict(stage="correction", configuration=2, connectivity_point="L0", chain=chain)
-    sim.execute(Commands([1, 2, 3], np.zeros(3), np.full(3, 300.0), **tags))
-    samples = [s for s in sim.log.connectivity if s.configuration == 2]
+    recorder.announce(Tags("correction", 2, "L0", chain))
+    sim.execute(Commands([1, 2, 3], np.zeros(3), np.full(3, 300.0)))
+    samples = [s for s in recorder.connectivity if s.configuration == 2]
     assert len(samples) == 8
     flags = [s.connected for s in samples]
     assert flags[0] and not flags[-1]
     assert flags[-1] == sim.chain_holds(chain, "L0")
-    assert sim.log.connectivity_fraction(1) == 1.0
-    assert sim.log.connectivity_fraction(2) == pytest.approx(np.mean(flags))
-    assert sim.log.connectivity_fraction(3) is None
-    # A move without a chain records nothing.
-    sim.execute(Commands([1], [0.0], [10.0], stage="initial", configuration=3))
-    assert sim.log.connectivity_fraction(3) is None
+    assert recorder.connectivity_fraction(1) == 1.0
+    assert recorder.connectivity_fraction(2) == pytest.approx(np.mean(flags))
+    assert recorder.connectivity_fraction(2, ("initial",)) is None
+    assert recorder.connectivity_fraction(3) is None
+    # A move announced without a chain records nothing, whatever its commands claim.
+    recorder.announce(Tags("initial", 3))
+    sim.execute(Commands([1], [0.0], [10.0], stage="correction", configuration=2,
+                         connectivity_point="L0", chain=chain))  # fmt: skip
+    assert recorder.connectivity_fraction(3) is None
+    assert len(recorder.connectivity) == 16
 
 
 def test_record_frames() -> None:
@@ -442,7 +451,9 @@ def test_record_frames() -> None:
     assert len(sim.log.frames) == 1
     stage, conf, frame = sim.log.frames[0]
     assert (stage, conf) == ("start", 0) and np.array_equal(frame, X0)
-    sim.execute(Commands([1, 2], [0.3, -0.2], [50.0, 80.0], stage="tether", configuration=4))
+    # Frames carry the log's label, not the commands' tags.
+    sim.label("tether", 4)
+    sim.execute(Commands([1, 2], [0.3, -0.2], [50.0, 80.0], stage="initial", configuration=9))
     assert len(sim.log.frames) == 1 + 5
     assert {(s, c) for s, c, _ in sim.log.frames[1:]} == {("tether", 4)}
     assert np.array_equal(sim.log.frames[-1][2], sim.truth_X_GM())
@@ -450,6 +461,13 @@ def test_record_frames() -> None:
     sim.execute(Commands([1], [0.0], [10.0]))
     assert not np.array_equal(sim.log.frames[5][2], sim.truth_X_GM())
     assert not make_sim(OPEN, ROBOTS).log.frames
+
+
+def test_an_unlabelled_log_says_so() -> None:
+    world = World.create(BOUNDS, obstacles=(Obstacle(box(150.0, -50.0, 170.0, 50.0), known=True),))
+    sim = make_sim(world, [[100.0, 0.0]])
+    sim.execute(Commands([1], [0.0], [100.0], stage="initial", configuration=3))
+    assert [(c.stage, c.configuration, c.member) for c in sim.log.contacts] == [("", -1, 1)]
 
 
 # --- determinism and independent streams ------------------------------------------------------
@@ -462,29 +480,31 @@ def scripted_run(seed: int, extra_senses: int = 0):
         obstacles=(Obstacle(box(200.0, -300.0, 220.0, -100.0), known=False),),
     )
     sim = make_sim(world, ROBOTS, SENSORS, seed=seed)
+    recorder = RunRecorder(sim)
     readings = []
     for k in range(3):
         cmd = Commands(
             [1, 2, 3, 4], [0.5, -0.4, 0.2, 0.0], [40.0, 60.0, 30.0, 90.0],
             guard_member=[-1, -1, -1, 0], guard_distance=[np.inf, np.inf, np.inf, 190.0],
-            stage="initial", configuration=k, connectivity_point="L0", chain=(4, 5, 6),
         )  # fmt: skip
+        recorder.announce(Tags("initial", k, "L0", (4, 5, 6)))
         sim.execute(cmd)
         readings.append(sim.sense())
         for _ in range(extra_senses):
             sim.sense()
-    return sim, readings
+    return sim, readings, recorder
 
 
 def test_same_seed_same_run_different_seed_different_run() -> None:
-    a, za = scripted_run(5)
-    b, zb = scripted_run(5)
-    c, zc = scripted_run(6)
+    a, za, ra = scripted_run(5)
+    b, zb, rb = scripted_run(5)
+    c, zc, _ = scripted_run(6)
     assert np.array_equal(a.truth_X_GM(), b.truth_X_GM())
     for x, y in zip(za, zb, strict=True):
         for f in ("observer", "target", "distance", "bearing", "lm_observer", "lm_distance"):
             assert np.array_equal(getattr(x, f), getattr(y, f))
-    assert [s.connected for s in a.log.connectivity] == [s.connected for s in b.log.connectivity]
+    flags_a = [s.connected for s in ra.connectivity]
+    assert flags_a == [s.connected for s in rb.connectivity] and len(flags_a) >= 3 * 10
     assert not np.allclose(a.truth_X_GM(), c.truth_X_GM())
     assert any(
         len(x.distance) != len(y.distance) or not np.array_equal(x.distance, y.distance)
@@ -493,8 +513,8 @@ def test_same_seed_same_run_different_seed_different_run() -> None:
 
 
 def test_motion_noise_does_not_depend_on_how_often_the_team_senses() -> None:
-    a, _ = scripted_run(9)
-    b, _ = scripted_run(9, extra_senses=4)
+    a, _, _ = scripted_run(9)
+    b, _, _ = scripted_run(9, extra_senses=4)
     assert np.array_equal(a.truth_X_GM(), b.truth_X_GM())
 
 

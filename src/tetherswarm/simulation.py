@@ -5,10 +5,16 @@ the mobile sensors; executes turn-then-straight commands with the noise of
 :class:`~tetherswarm.models.motion.MotionModel`, sampled in time (guards, obstacle contact and
 the tether's chain condition are checked along the motion); and generates the measurements
 that exist. Only the experiment layer may call the ``truth_*`` accessors, to score a run.
+
+What the controller says about its commands (stage, configuration, the chain it keeps) never
+reaches the simulator through them: the experiment layer labels the log (:meth:`TeamTruth.label`)
+and samples the chain condition itself at the instants the simulator offers
+(:meth:`TeamTruth.watch`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,20 +31,12 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class ConnectivitySample:
-    """Whether the tether's chain condition held at one instant of a move."""
-
-    stage: str
-    configuration: int
-    connectivity_point: str
-    connected: bool
-
-
-@dataclass(frozen=True)
 class ContactRecord:
     """A member stopped at an obstacle: which, during which move, and the obstacles touched.
 
-    ``obstacles`` index ``world.obstacles`` of the true world (known or not in the scenario).
+    ``stage`` and ``configuration`` are the log's label at the time (:meth:`TeamTruth.label`;
+    ``""`` and ``-1`` if nobody labelled it). ``obstacles`` index ``world.obstacles`` of the
+    true world (known or not in the scenario).
     """
 
     stage: str
@@ -49,16 +47,14 @@ class ContactRecord:
 
 @dataclass
 class SimulationLog:
-    """What the simulator recorded; read by the experiment layer only."""
+    """What the simulator recorded; read by the experiment layer only.
 
-    connectivity: list[ConnectivitySample] = field(default_factory=list)
+    ``frames`` are ``(stage, configuration, X_GM)`` with the label of the time
+    (:meth:`TeamTruth.label`).
+    """
+
     frames: list[tuple[str, int, FloatArray]] = field(default_factory=list)
     contacts: list[ContactRecord] = field(default_factory=list)
-
-    def connectivity_fraction(self, configuration: int) -> float | None:
-        """Fraction of samples of a configuration whose chain held (None: none recorded)."""
-        flags = [s.connected for s in self.connectivity if s.configuration == configuration]
-        return float(np.mean(flags)) if flags else None
 
 
 class TeamTruth:
@@ -114,6 +110,8 @@ class TeamTruth:
         self.guard_step = float(guard_step)
         self.record_frames = record_frames
         self.log = SimulationLog()
+        self._stage, self._configuration = "", -1
+        self._watchers: list[Callable[[], None]] = []
         if record_frames:
             self.log.frames.append(("start", 0, X.copy()))
 
@@ -328,17 +326,32 @@ class TeamTruth:
         fired[idx] = (d_meas >= thr) | ~seen
         return fired
 
-    def record_sample(self, commands: Commands) -> None:
-        """Log the chain condition (and, if recording, the frame) at this instant of a move."""
-        if commands.connectivity_point is not None and commands.chain:
-            ok = self.chain_holds(commands.chain, commands.connectivity_point)
-            self.log.connectivity.append(
-                ConnectivitySample(
-                    commands.stage, commands.configuration, commands.connectivity_point, ok
-                )
-            )
+    # --- the log's labels and sample instants (experiment layer) ---------------------------
+    def label(self, stage: str, configuration: int) -> None:
+        """Label the contacts and frames recorded from now on; changes nothing else."""
+        self._stage, self._configuration = str(stage), int(configuration)
+
+    def watch(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` at every motion sample (see :meth:`sample`)."""
+        self._watchers.append(callback)
+
+    @property
+    def sampling(self) -> bool:
+        """Whether anybody needs the motion samples (frames recorded, or a watcher)."""
+        return self.record_frames or bool(self._watchers)
+
+    def sample(self) -> None:
+        """One instant of a move: record the frame (if recording) and call the watchers."""
         if self.record_frames:
-            self.log.frames.append((commands.stage, commands.configuration, self.X.copy()))
+            self.log.frames.append((self._stage, self._configuration, self.X.copy()))
+        for callback in self._watchers:
+            callback()
+
+    def record_contact(self, member: int, obstacles: set[int]) -> None:
+        """Log that ``member`` stopped at ``obstacles`` (indices into ``world.obstacles``)."""
+        self.log.contacts.append(
+            ContactRecord(self._stage, self._configuration, int(member), tuple(sorted(obstacles)))
+        )
 
     def obstacles_hit(self, a: FloatArray, b: FloatArray) -> set[int]:
         """Return the obstacles that block the segment from ``a`` to ``b``."""
@@ -376,11 +389,99 @@ class TeamTruth:
         return {j for j in unknown if not self.obstacle_regions[j].line_of_sight(a, b).all()}
 
 
-class SimulatedSwarm:
+class HoldsTeamTruth:
+    """The part of a backend that only hands on to its :class:`TeamTruth` (composition).
+
+    Every backend that holds a ``TeamTruth`` (:class:`SimulatedSwarm`, the IR-SIM adapter)
+    moves the members its own way and gets the rest here, written once: the roster and
+    :meth:`sense` of :class:`~tetherswarm.interface.swarm_io.SwarmIO`, and the truth side
+    of :class:`~tetherswarm.interface.ground_truth.GroundTruth` (true poses, liveness, the
+    chain condition, fault hooks, the log, its labels and sample instants). A backend calls
+    :meth:`_hold_truth` in its constructor.
+    """
+
+    _truth: TeamTruth
+    motion: MotionModel
+    sensing: SensingModel
+    log: SimulationLog
+
+    def _hold_truth(
+        self,
+        world: World,
+        roster: Roster,
+        X_GM: FloatArray,
+        *,
+        motion: MotionModel,
+        sensing: SensingModel,
+        rng: np.random.Generator,
+        samples_per_command: int,
+        guard_step: float,
+        record_frames: bool,
+    ) -> None:
+        self._truth = TeamTruth(
+            world,
+            roster,
+            X_GM,
+            sensing=sensing,
+            rng=rng,
+            samples_per_command=samples_per_command,
+            guard_step=guard_step,
+            record_frames=record_frames,
+        )
+        self.motion = motion
+        self.sensing = sensing
+        self.log = self._truth.log
+        self._X = self._truth.X  # the core's arrays, moved in place by the backend
+        self._alive = self._truth.alive
+
+    # --- SwarmIO -------------------------------------------------------------------------
+    @property
+    def roster(self) -> Roster:
+        """Member numbering."""
+        return self._truth.roster
+
+    def sense(self) -> Measurements:
+        """Every reading that exists now (in range, in sight, not dropped); see :class:`SwarmIO`."""
+        return self._truth.sense()
+
+    # --- faults and truth (experiment layer only): see :class:`TeamTruth` ---------------------
+    def fail_member(self, member: int) -> None:
+        """Make a member stop responding: it neither moves, senses, nor is sensed."""
+        self._truth.fail_member(member)
+
+    def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
+        """Move a member's true position by ``delta (2,)`` [mm] without it knowing."""
+        self._truth.displace_member(member, delta)
+
+    def truth_X_GM(self) -> FloatArray:
+        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
+        return self._truth.truth_X_GM()
+
+    def truth_alive(self) -> NDArray[np.bool_]:
+        """Which members still respond."""
+        return self._truth.truth_alive()
+
+    def chain_holds(
+        self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
+    ) -> bool:
+        """Check the chain condition of IV.A.1.ii at the current (or given) true poses."""
+        return self._truth.chain_holds(chain, connectivity_point, X_GM)
+
+    def label(self, stage: str, configuration: int) -> None:
+        """Label the contacts and frames recorded from now on (:meth:`TeamTruth.label`)."""
+        self._truth.label(stage, configuration)
+
+    def watch(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` at every motion sample (:meth:`TeamTruth.watch`)."""
+        self._truth.watch(callback)
+
+
+class SimulatedSwarm(HoldsTeamTruth):
     """A simulated swarm-sensor team in a world.
 
-    Moves the members with :class:`~tetherswarm.models.motion.MotionModel` and delegates
-    the truth (poses, sensing, chain condition, log, faults) to a :class:`TeamTruth`.
+    Moves the members with :class:`~tetherswarm.models.motion.MotionModel`; the truth
+    (poses, sensing, chain condition, log, faults) is a :class:`TeamTruth` it holds
+    (:class:`HoldsTeamTruth`).
 
     Parameters
     ----------
@@ -396,7 +497,8 @@ class SimulatedSwarm:
         independent child streams, so a strategy that senses more does not shift the
         motion noise of another.
     samples_per_command : int
-        Instants per move at which the chain condition is checked.
+        Instants per move at which the motion is sampled (frames, the watchers of
+        :meth:`TeamTruth.watch`).
     guard_step : float
         Odometer resolution of guarded moves [mm].
     record_frames : bool
@@ -416,27 +518,9 @@ class SimulatedSwarm:
         guard_step: float = 2.0,
         record_frames: bool = False,
     ) -> None:
-        self._truth = TeamTruth(
-            world,
-            roster,
-            X_GM,
-            sensing=sensing,
-            rng=rng,
-            samples_per_command=samples_per_command,
-            guard_step=guard_step,
-            record_frames=record_frames,
-        )
-        self.motion = motion
-        self.sensing = sensing
-        self.log = self._truth.log
-        self._X = self._truth.X  # the core's arrays, moved in place
-        self._alive = self._truth.alive
-
-    # --- SwarmIO -------------------------------------------------------------------------
-    @property
-    def roster(self) -> Roster:
-        """Member numbering."""
-        return self._truth.roster
+        self._hold_truth(world, roster, X_GM, motion=motion, sensing=sensing, rng=rng,
+                         samples_per_command=samples_per_command, guard_step=guard_step,
+                         record_frames=record_frames)  # fmt: skip
 
     def execute(self, commands: Commands) -> Executed:
         """Execute ``commands`` simultaneously with motion noise; see :class:`SwarmIO`."""
@@ -470,9 +554,7 @@ class SimulatedSwarm:
         fired = np.zeros(k, dtype=bool)
         at = self.motion.trajectory(X0, turn, z)
         any_guard = bool(guarded.any())
-        record = self._truth.record_frames or (
-            commands.connectivity_point is not None and commands.chain
-        )
+        record = self._truth.sampling
         for step in range(1, n_steps + 1):
             tau = step / n_steps
             turn_progress = min(tau / TURN_FRACTION, 1.0)
@@ -487,7 +569,7 @@ class SimulatedSwarm:
                     fired |= newly
                     stopped |= newly
             if record and (step % sample_every == 0 or step == n_steps):
-                self._truth.record_sample(commands)
+                self._truth.sample()
         executed_distance = np.where(stopped, odometer, np.minimum(target, limit))
         # Contact only if the member reached the obstacle; a guard that fired while it stood
         # there did not stop it. Only obstacles actually touched are perceived.
@@ -496,10 +578,7 @@ class SimulatedSwarm:
         revealed_idx: set[int] = set()
         for j in np.flatnonzero(contact):
             revealed_idx |= touched[j]
-            stop = ContactRecord(
-                commands.stage, commands.configuration, int(m[j]), tuple(sorted(touched[j]))
-            )
-            self.log.contacts.append(stop)
+            self._truth.record_contact(int(m[j]), touched[j])
         revealed_idx |= self._truth.links_cut()
         revealed = self._truth.reveal(revealed_idx)
         return Executed(
@@ -511,33 +590,6 @@ class SimulatedSwarm:
             revealed=revealed,
             failed=failed,
         )
-
-    def sense(self) -> Measurements:
-        """Every reading that exists now (in range, in sight, not dropped); see :class:`SwarmIO`."""
-        return self._truth.sense()
-
-    # --- faults and truth (experiment layer only): see :class:`TeamTruth` ---------------------
-    def fail_member(self, member: int) -> None:
-        """Make a member stop responding: it neither moves, senses, nor is sensed."""
-        self._truth.fail_member(member)
-
-    def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
-        """Move a member's true position by ``delta (2,)`` [mm] without it knowing."""
-        self._truth.displace_member(member, delta)
-
-    def truth_X_GM(self) -> FloatArray:
-        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
-        return self._truth.truth_X_GM()
-
-    def truth_alive(self) -> NDArray[np.bool_]:
-        """Which members still respond."""
-        return self._truth.truth_alive()
-
-    def chain_holds(
-        self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
-    ) -> bool:
-        """Check the chain condition of IV.A.1.ii at the current (or given) true poses."""
-        return self._truth.chain_holds(chain, connectivity_point, X_GM)
 
     # --- internals ------------------------------------------------------------------------
     #: Pieces of the polyline that stands in for a member's arc in the contact test.

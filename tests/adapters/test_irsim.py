@@ -16,8 +16,10 @@ from tetherswarm.adapters.irsim import (
     IrSimSwarm,
     irsim_noise_alpha,
 )
+from tetherswarm.experiments.recording import RunRecorder
 from tetherswarm.geometry.se2 import wrap_angle
 from tetherswarm.interface.ground_truth import Backend, GroundTruth
+from tetherswarm.interface.observer import Tags
 from tetherswarm.interface.swarm_io import Commands, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel, MotionNoise, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -66,6 +68,11 @@ def test_both_backends_implement_swarmio_and_ground_truth_by_composition():
     # Shared by composition: neither backend is a subclass of the other.
     assert not issubclass(IrSimSwarm, SimulatedSwarm)
     assert not issubclass(SimulatedSwarm, IrSimSwarm)
+    # The hand-offs to the truth core are written once (HoldsTeamTruth), in neither backend.
+    for name in ("roster", "sense", "truth_X_GM", "truth_alive", "chain_holds", "fail_member",
+                 "label", "watch"):  # fmt: skip
+        assert name not in vars(IrSimSwarm) and name not in vars(SimulatedSwarm)
+        assert getattr(IrSimSwarm, name) is getattr(SimulatedSwarm, name)
     # The truth side answers from the backend's own poses.
     np.testing.assert_array_equal(swarm.truth_X_GM(), irsim_poses(swarm))
     assert swarm.roster == Roster(2, 1)
@@ -281,19 +288,20 @@ def test_connectivity_is_sampled_along_the_move_and_sees_the_chain_break():
     roster = Roster(1, 1)
     X = np.array([[0.0, 0.0, 0.0], [150.0, 0.0, 0.0], [100.0, 0.0, 0.0]])
     swarm = make_swarm(world, roster, X, samples_per_command=10, record_frames=True)
+    recorder = RunRecorder(swarm)
     # S1 is the tether's only node; R1 drives away from it, so the chain breaks mid-move.
-    swarm.execute(
-        Commands([1], [0.0], [200.0], stage="initial", configuration=3,
-                 connectivity_point="L0", chain=(2,))
-    )  # fmt: skip
-    samples = swarm.log.connectivity
+    # The announcement names the chain; the commands' own tags (garbage here) are not read.
+    recorder.announce(Tags("initial", 3, "L0", (2,)))
+    swarm.execute(Commands([1], [0.0], [200.0], stage="tether", configuration=7, chain=(1,)))
+    samples = recorder.connectivity
     assert 10 <= len(samples) <= 11
     assert all(s.stage == "initial" and s.configuration == 3 for s in samples)
     flags = [s.connected for s in samples]
     assert flags[0] and not flags[-1]
     assert flags == sorted(flags, reverse=True)  # connected, then broken for good
-    assert swarm.log.connectivity_fraction(3) == pytest.approx(np.mean(flags))
+    assert recorder.connectivity_fraction(3) == pytest.approx(np.mean(flags))
     assert len(swarm.log.frames) == 1 + len(samples)
+    assert {(s, c) for s, c, _ in swarm.log.frames[1:]} == {("initial", 3)}
     np.testing.assert_allclose(swarm.log.frames[-1][2], swarm.truth_X_GM())
 
 

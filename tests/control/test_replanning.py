@@ -30,6 +30,7 @@ from tetherswarm.estimation.metrics import motion_error
 from tetherswarm.experiments.injectors import SwitchFailure
 from tetherswarm.experiments.scenario import Setup
 from tetherswarm.geometry.regions import Region
+from tetherswarm.interface.observer import RunObserver
 from tetherswarm.interface.swarm_io import Executed, Roster
 from tetherswarm.models.swarm import SwarmConfiguration
 from tetherswarm.planning.tether_plan import plan_tethers
@@ -222,6 +223,7 @@ def _run(
         params=setup.controller,
         on_checkpoint=on_checkpoint,
         replan=rp,
+        observer=io if isinstance(io, RunObserver) else None,  # SwitchFailure: announcements
     )
     sim.held = held  # the chain condition (truth) at the end of each final placement
     return log, err, rp, sim

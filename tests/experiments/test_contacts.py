@@ -27,8 +27,8 @@ def test_each_stop_at_an_obstacle_is_counted_once_on_the_side_of_its_obstacle() 
                          sensing=SensingModel(), rng=np.random.default_rng(0))  # fmt: skip
     members = roster.robots
     for i in (1, 2):
-        sim.execute(Commands(members, np.zeros(3), np.full(3, 400.0), stage="initial",
-                             configuration=i))  # fmt: skip
+        sim.label("initial", i)  # as the experiment layer does on the controller's announcement
+        sim.execute(Commands(members, np.zeros(3), np.full(3, 400.0)))
     # Configuration 1: robots 1 and 2 stop at the boxes; configuration 2: pinned, again.
     counts = _contact_counts(sim, world)
     assert counts == {(1, True): 1, (1, False): 1, (2, True): 1, (2, False): 1}

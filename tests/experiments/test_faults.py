@@ -25,6 +25,7 @@ from tetherswarm.experiments.faults import (
 )
 from tetherswarm.experiments.monte_carlo import StudyOptions, get_study
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
+from tetherswarm.interface.observer import Tags
 from tetherswarm.interface.swarm_io import Commands, Roster
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan, Tether
@@ -105,12 +106,18 @@ def test_switch_failure_slips_once_on_arrival_at_the_node() -> None:
     t = Tether(3, "intermediate", "L1", p_L, np.vstack([p_L, node]), node[None], (0,), 100.0)
     sim = _StubSim(np.array([300.0, 0.0]))
     w = SwitchFailure(sim, sim, _plan_with(t))  # default: sideways, 1.25 z_max
-    cmd = Commands(np.array([2]), np.zeros(1), np.ones(1), stage="tether", configuration=3)
+    # The stage and configuration are the announced ones; the commands claim the opposite.
+    cmd = Commands(np.array([2]), np.zeros(1), np.ones(1), stage="initial", configuration=5)
+    w.execute(cmd)
+    assert not w.fired  # nothing announced yet
+    w.announce(Tags("tether", 3))
     w.execute(cmd)
     assert not w.fired  # not at its node yet
     sim.X[2, :2] = node + np.array([10.0, 5.0])
-    w.execute(Commands(np.array([2]), np.zeros(1), np.ones(1), stage="initial", configuration=3))
+    w.announce(Tags("initial", 3))
+    w.execute(Commands(np.array([2]), np.zeros(1), np.ones(1), stage="tether", configuration=3))
     assert not w.fired  # not the tether-motion stage
+    w.announce(Tags("tether", 3))
     w.execute(cmd)
     assert len(w.fired) == 1 and w.fired[0][:2] == (3, "S1")
     assert np.allclose(sim.X[2, :2], node + np.array([0.0, 250.0]))  # 1.25 z_max sideways

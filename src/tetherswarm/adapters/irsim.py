@@ -21,10 +21,10 @@ an IR-SIM environment (PyPI ``ir-sim``, the ``irsim`` extra) built from our
   before the step and stopped;
 - measurements, the chain condition and the log are those of
   :class:`~tetherswarm.simulation.SimulatedSwarm` (both hold a
-  :class:`~tetherswarm.simulation.TeamTruth` and delegate to it), evaluated on the
-  poses read back from IR-SIM after every step: range and line of sight against the true
-  obstacles through ``World.region(known_only=False)``, because IR-SIM's field-of-view check
-  ignores occlusion.
+  :class:`~tetherswarm.simulation.TeamTruth` and hand on to it through
+  :class:`~tetherswarm.simulation.HoldsTeamTruth`), evaluated on the poses read back from
+  IR-SIM after every step: range and line of sight against the true obstacles through
+  ``World.region(known_only=False)``, because IR-SIM's field-of-view check ignores occlusion.
 
 IR-SIM works in metres, we in millimetres: values are converted where they cross into or out
 of IR-SIM and nowhere else. ir-sim is imported lazily, on first construction, with its start-up
@@ -44,10 +44,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.errors import TetherswarmError
-from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Measurements, Roster
+from tetherswarm.interface.swarm_io import HOME, Commands, Executed, Roster
 from tetherswarm.models.motion import MotionModel, MotionNoise
 from tetherswarm.models.sensing import SensingModel
-from tetherswarm.simulation import ContactRecord, TeamTruth
+from tetherswarm.simulation import HoldsTeamTruth
 from tetherswarm.world import World
 
 FloatArray = NDArray[np.float64]
@@ -148,7 +148,7 @@ def irsim_noise_alpha(
     return (float(a0), 0.0, float(a2), float(a3))
 
 
-class IrSimSwarm:
+class IrSimSwarm(HoldsTeamTruth):
     """A swarm-sensor team simulated by IR-SIM; the constructor and surface of ``SimulatedSwarm``.
 
     Parameters
@@ -167,7 +167,8 @@ class IrSimSwarm:
         Source of all randomness: IR-SIM's generator is seeded from the motion stream; sensing
         and guard readings get their own child streams.
     samples_per_command : int
-        Instants per move at which the chain condition is checked (and frames recorded).
+        Instants per move at which the motion is sampled (frames, the watchers of
+        :meth:`~tetherswarm.simulation.TeamTruth.watch`).
     guard_step : float
         Distance driven per IR-SIM step at :data:`LINEAR_SPEED` [mm]: the odometer
         resolution of guarded moves. It sets IR-SIM's step time ``guard_step / LINEAR_SPEED``.
@@ -193,21 +194,10 @@ class IrSimSwarm:
         guard_step: float = 2.0,
         record_frames: bool = False,
     ) -> None:
-        self._truth = TeamTruth(
-            world,
-            roster,
-            X_GM,
-            sensing=sensing,
-            rng=rng,
-            samples_per_command=samples_per_command,
-            guard_step=guard_step,
-            record_frames=record_frames,
-        )
-        self.motion = motion
-        self.sensing = sensing
-        self.log = self._truth.log
-        self._X = self._truth.X  # IR-SIM's poses are copied into the core's array
-        self._alive = self._truth.alive
+        self._hold_truth(world, roster, X_GM, motion=motion, sensing=sensing, rng=rng,
+                         samples_per_command=samples_per_command, guard_step=guard_step,
+                         record_frames=record_frames)  # fmt: skip
+        # IR-SIM's poses are copied into the core's array (_read_states).
         self._guard_step = self._truth.guard_step
         if not self._guard_step > 0.0:
             raise ValueError(f"guard_step: must be > 0, got {guard_step}")
@@ -224,12 +214,7 @@ class IrSimSwarm:
         self._obstacle_index = {f"O{j}": j for j in range(len(world.obstacles))}
         self._read_states()
 
-    # --- SwarmIO -------------------------------------------------------------------------
-    @property
-    def roster(self) -> Roster:
-        """Member numbering."""
-        return self._truth.roster
-
+    # --- SwarmIO (roster and sense: HoldsTeamTruth) ------------------------------------------
     def execute(self, commands: Commands) -> Executed:
         """Step IR-SIM through ``commands`` (all members together); see :class:`SwarmIO`."""
         m = commands.members
@@ -283,10 +268,7 @@ class IrSimSwarm:
                         if o.name in self._obstacle_index
                     }
                     revealed_idx |= touched
-                    stop = ContactRecord(
-                        commands.stage, commands.configuration, int(m[i]), tuple(sorted(touched))
-                    )
-                    self.log.contacts.append(stop)
+                    self._truth.record_contact(int(m[i]), touched)
                     robot.set_state(_to_irsim_state(before[i]))
                     odometer[i] -= v[i] * dt
                 self.env.refresh()  # IR-SIM's collision flags for the restored poses
@@ -299,11 +281,11 @@ class IrSimSwarm:
                 stopped |= newly
             last = step + 1 == n_steps or not (~stopped & (step + 1 < n_total)).any()
             if (step + 1) % sample_every == 0 or last:
-                self._truth.record_sample(commands)
+                self._truth.sample()
             if last:
                 break
         if n_steps == 0:
-            self._truth.record_sample(commands)
+            self._truth.sample()
         for j in ids:
             self._robots[j].stop_flag = True
         for robot in self._robots:  # IR-SIM keeps every state; only the last one is needed
@@ -321,38 +303,16 @@ class IrSimSwarm:
             failed=failed,
         )
 
-    def sense(self) -> Measurements:
-        """Every reading that exists now, at the poses read back from IR-SIM (see SwarmIO)."""
-        return self._truth.sense()
-
-    # --- faults and truth (experiment layer only): see :class:`TeamTruth` ---------------------
-    def fail_member(self, member: int) -> None:
-        """Make a member stop responding: it neither moves, senses, nor is sensed."""
-        self._truth.fail_member(member)
-
+    # --- faults and truth (experiment layer only): HoldsTeamTruth, and ---------------------
     def displace_member(self, member: int, delta: NDArray[np.float64]) -> None:
         """Move a member's true position by ``delta (2,)`` [mm] in IR-SIM without it knowing.
 
         As :meth:`TeamTruth.displace_member` (same checks), applied to IR-SIM's state.
         """
-        self._truth.displace_member(member, delta)
+        super().displace_member(member, delta)
         self._robots[member].set_state(_to_irsim_state(self._X[member]))
         self.env.refresh()  # IR-SIM's collision flags for the new pose
         self._read_states()
-
-    def truth_X_GM(self) -> FloatArray:
-        """Return the true poses of all members ``(n_members, 3)``: for scoring, not control."""
-        return self._truth.truth_X_GM()
-
-    def truth_alive(self) -> NDArray[np.bool_]:
-        """Which members still respond."""
-        return self._truth.truth_alive()
-
-    def chain_holds(
-        self, chain: tuple[int, ...], connectivity_point: str, X_GM: FloatArray | None = None
-    ) -> bool:
-        """Check the chain condition of IV.A.1.ii at the current (or given) true poses."""
-        return self._truth.chain_holds(chain, connectivity_point, X_GM)
 
     # --- internals ------------------------------------------------------------------------
     def _read_states(self) -> None:

@@ -27,6 +27,7 @@ from tetherswarm.control.stages import (
     move_round,
 )
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.observer import RunObserver
 from tetherswarm.interface.swarm_io import SwarmIO
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
@@ -46,6 +47,7 @@ def run_open_loop(
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     initial_belief: Belief | None = None,
     world: World | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Open-loop swarm motion: one turn-then-straight command per robot per configuration.
 
@@ -53,7 +55,9 @@ def run_open_loop(
     ``C_i``; nothing is ever sensed. With the known ``world`` a robot whose straight leg
     would pass too close to a known obstacle drives the shortest route instead (leg by leg,
     :func:`~tetherswarm.control.stages.move_round`), on dead reckoning alone. A
-    ``"initial"`` checkpoint (``e_m_hat`` None) follows every configuration.
+    ``"initial"`` checkpoint (``e_m_hat`` None) follows every configuration. ``observer``
+    is told what every command is for (as in
+    :func:`~tetherswarm.control.controller.run_tether_strategy`).
     """
     configs = tuple(configurations)
     roster = io.roster
@@ -65,6 +69,8 @@ def run_open_loop(
     log = RunLog("open-loop")
     team = Team(io, belief, motion, SensingModel(), ControllerParams(), log, world, on_checkpoint,
                 face_waypoints=False)  # fmt: skip
+    if observer is not None:
+        team.observer = observer
     robots = roster.robots
     for i in range(1, len(configs)):
         p_GR_des = configs[i].p_GR
@@ -126,6 +132,7 @@ def run_static(
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     initial_belief: Belief | None = None,
     face_first: bool = True,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Static-sensor tethers (paper VI.A) with closed-loop corrections (Algorithm 1).
 
@@ -136,7 +143,8 @@ def run_static(
     Dropped sensors never move again. Needs as many sensors as drop points; with fewer, the
     last drop points stay empty and a ``"sensors_exhausted"`` event is recorded. Members turn
     first and are re-localized before driving as in the tether strategy (``face_first`` for
-    the robots, ``params.sensor_feedback`` for the sensors).
+    the robots, ``params.sensor_feedback`` for the sensors). ``observer`` is told what every
+    command is for (as in :func:`~tetherswarm.control.controller.run_tether_strategy`).
     """
     params = params if params is not None else ControllerParams()
     configs = tuple(configurations)
@@ -149,6 +157,8 @@ def run_static(
     log = RunLog("static")
     team = Team(io, belief, motion, sensing, params, log, world, on_checkpoint,
                 face_first=face_first)  # fmt: skip
+    if observer is not None:
+        team.observer = observer
     p_GD, segment = static_drop_points(configs, planner.spacing)
     sensors = roster.sensors.tolist()
     dropped: list[int] = []  # members, in drop order

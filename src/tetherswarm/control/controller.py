@@ -28,6 +28,7 @@ from tetherswarm.control.recovery import IntegrityMonitor, check_lost, recover, 
 from tetherswarm.control.stages import Team, closed_loop, place_tether, tether_chain
 from tetherswarm.errors import RunAborted
 from tetherswarm.estimation.belief import Belief
+from tetherswarm.interface.observer import RunObserver
 from tetherswarm.interface.swarm_io import HOME, Roster, SwarmIO
 from tetherswarm.models.motion import MotionModel
 from tetherswarm.models.sensing import SensingModel
@@ -169,6 +170,7 @@ def run_tether_strategy(
     initial_belief: Belief | None = None,
     replan: Replanner | None = None,
     face_first: bool = True,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Execute ``plan`` through ``io`` with the three-stage tether strategy (IV.B).
 
@@ -196,6 +198,10 @@ def run_tether_strategy(
         place first and the team is re-localized before they drive (the turn error of the
         calibrated noise grows with the turn; a heading error becomes a lateral error of the
         whole leg). False: the paper's open-loop initial motion, one command per robot.
+    observer : RunObserver, optional
+        Told what every command is for before it is sent
+        (:class:`~tetherswarm.interface.observer.Tags`: stage, configuration, connectivity
+        point and the chain the team keeps); the experiment layer labels its logs with it.
 
     Returns
     -------
@@ -221,6 +227,8 @@ def run_tether_strategy(
     log = RunLog("tether")
     team = Team(io, belief, motion, sensing, params, log, plan.world, on_checkpoint,
                 face_first=face_first)  # fmt: skip
+    if observer is not None:
+        team.observer = observer
     if params.integrity is not None:
         team.on_estimate = IntegrityMonitor(team)
     i = 1

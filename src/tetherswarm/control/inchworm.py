@@ -50,6 +50,7 @@ from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.metrics import estimated_motion_error
 from tetherswarm.geometry.se2 import wrap_angle
+from tetherswarm.interface.observer import RunObserver
 from tetherswarm.interface.swarm_io import Commands, Measurements, SwarmIO
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -541,6 +542,7 @@ def run_inchworm(
     on_checkpoint: Callable[[Checkpoint], None] | None = None,
     on_phase: Callable[[Phase], None] | None = None,
     initial_belief: Belief | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Move the swarm through ``C_1..C_nc`` with the inchworm strategy.
 
@@ -563,6 +565,8 @@ def run_inchworm(
         Receives every :class:`Phase` before its move is executed.
     initial_belief : Belief, optional
         Default ``Belief.exact(initial_poses(C_0))``.
+    observer : RunObserver, optional
+        Told what every command is for (as in the tether strategy).
     """
     params = params if params is not None else ControllerParams()
     iw = inchworm if inchworm is not None else InchwormParams()
@@ -577,6 +581,8 @@ def run_inchworm(
     )
     log = RunLog("inchworm")
     team = Team(io, belief, motion, sensing, params, log, world, on_checkpoint)
+    if observer is not None:
+        team.observer = observer
     state = _State(on_phase=on_phase)
     for i in range(1, len(configs)):
         _configuration(team, i, configs[i].p_GR, iw, state)

@@ -30,6 +30,7 @@ from tetherswarm.estimation.belief import Belief, propagate
 from tetherswarm.estimation.localization import localize, localize_checked
 from tetherswarm.estimation.metrics import estimated_motion_error
 from tetherswarm.estimation.types import Estimate
+from tetherswarm.interface.observer import NullObserver, RunObserver, Tags
 from tetherswarm.interface.swarm_io import (
     HOME,
     Commands,
@@ -96,6 +97,9 @@ class Team:
         that never localizes.
     on_checkpoint : callable or None
         Called with every :class:`Checkpoint`.
+    observer : RunObserver
+        Told what every ``execute`` is for (:class:`~tetherswarm.interface.observer.Tags`)
+        just before the commands go out; default: nobody listens.
     """
 
     io: SwarmIO
@@ -135,6 +139,9 @@ class Team:
     #: :data:`PRE_TURN_MIN` turn first and are re-localized (:func:`face_goals`) before the
     #: next leg; False for a team that never senses (open loop: dead reckoning only).
     face_waypoints: bool = True
+    #: Receives the announcement of every ``execute`` (the experiment layer labels its logs,
+    #: times faults and reports progress with them).
+    observer: RunObserver = field(default_factory=NullObserver)
 
     def __post_init__(self) -> None:
         if self.router is None and self.params.routing:
@@ -163,17 +170,25 @@ class Team:
         return self.io.roster
 
     # --- the two doors ---------------------------------------------------------------------
-    def execute(self, commands: Commands) -> Executed | None:
-        """Send ``commands``; dead-reckon the reports into the belief; note surprises."""
+    def execute(self, commands: Commands, tags: Tags | None = None) -> Executed | None:
+        """Announce ``tags``, send ``commands``; dead-reckon the reports; note surprises.
+
+        ``tags`` (what the commands are for) go to :attr:`observer`, not to the robots;
+        None: the copy the commands carry (``commands.stage``, ...).
+        """
         if len(commands) == 0:
             return None
+        if tags is None:
+            tags = Tags(commands.stage, commands.configuration, commands.connectivity_point,
+                        commands.chain)  # fmt: skip
+        self.observer.announce(tags)
         t0 = time.perf_counter()
         executed = self.io.execute(commands)
         self.log.timings["simulation"] += time.perf_counter() - t0
         self.log.n_execute += 1
         self.belief = propagate(self.belief, executed, self.motion)
         self.fresh = None
-        self._note(commands, executed)
+        self._note(tags, executed)
         return executed
 
     def localize(self) -> tuple[Estimate, Measurements]:
@@ -228,8 +243,8 @@ class Team:
         self.log.events.append(event)
         self.pending.append(event)
 
-    def _note(self, commands: Commands, executed: Executed) -> None:
-        i, stage = commands.configuration, commands.stage
+    def _note(self, tags: Tags, executed: Executed) -> None:
+        i, stage = tags.configuration, tags.stage
         if executed.revealed:
             self.revealed.extend(np.asarray(v, dtype=float) for v in executed.revealed)
             touching: list[int] = (
@@ -253,14 +268,8 @@ class Team:
 
 
 # --- moves -----------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Tags:
-    """What every ``execute`` carries for the robots' log (see :class:`Commands`)."""
-
-    stage: str
-    configuration: int
-    connectivity_point: str | None = None
-    chain: tuple[int, ...] = ()
+# Every ``execute`` below is announced with its ``Tags`` (tetherswarm.interface.observer) to the
+# team's observer; the commands keep a copy for robots' drivers written against it.
 
 
 def sensed_pairs(measurements: Measurements | None) -> set[tuple[int, int]] | None:
@@ -381,7 +390,7 @@ def _move_leg(
         connectivity_point=tags.connectivity_point,
         chain=tags.chain,
     )
-    executed = team.execute(commands)
+    executed = team.execute(commands, tags)
     return executed, {int(m) for m in members[via & ~cut]}
 
 
@@ -441,7 +450,8 @@ def face_goals(team: Team, goals: Mapping[int, FloatArray], *, tags: Tags) -> bo
     team.execute(
         Commands(members[big], turn[big], np.zeros(int(big.sum())), stage=tags.stage,
                  configuration=tags.configuration, connectivity_point=tags.connectivity_point,
-                 chain=tags.chain)
+                 chain=tags.chain),
+        tags,
     )  # fmt: skip
     team.localize()
     return True

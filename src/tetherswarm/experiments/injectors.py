@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tetherswarm.interface.ground_truth import GroundTruth
+from tetherswarm.interface.observer import Tags
 from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
 from tetherswarm.planning.types import Plan, Tether
 
@@ -27,6 +28,11 @@ class SwitchFailure:
     jumps to ``offset`` from the node, in the direction from the connectivity point to the
     node rotated by ``angle``; its odometry reports nothing of it. Once per run. Experiment
     layer only: it reads and moves the truth through the simulator's ``displace_member``.
+
+    It is also a :class:`~tetherswarm.interface.observer.RunObserver`: the stage and
+    configuration of a command are those the controller last announced (connect it to the
+    controller's ``observer``, as :func:`~tetherswarm.experiments.single_run.run_scenario`
+    does); the commands' own copy is not read.
 
     Parameters
     ----------
@@ -80,6 +86,11 @@ class SwitchFailure:
                 io.roster.sensor_member(self.tether.sensors[0]) if member is None else member
             )
         self.fired: list[tuple[int, str, FloatArray]] = []
+        self._tags: Tags | None = None
+
+    def announce(self, tags: Tags) -> None:
+        """Note what the next commands are for (stage and configuration)."""
+        self._tags = tags
 
     @property
     def roster(self) -> Roster:
@@ -91,12 +102,14 @@ class SwitchFailure:
         executed = self._io.execute(commands)
         t = self.tether
         m = self.member
+        tags = self._tags
         if (
             t is None
             or m is None
             or self.fired
-            or commands.stage != "tether"
-            or commands.configuration != t.configuration
+            or tags is None
+            or tags.stage != "tether"
+            or tags.configuration != t.configuration
             or m not in commands.members.tolist()
         ):
             return executed

@@ -33,11 +33,12 @@ from tetherswarm.estimation.metrics import (
     motion_performance,
 )
 from tetherswarm.experiments.injectors import SwitchFailure
+from tetherswarm.experiments.recording import RunRecorder
 from tetherswarm.interface.ground_truth import Backend
-from tetherswarm.interface.swarm_io import Commands, Executed, Measurements, Roster, SwarmIO
+from tetherswarm.interface.observer import RunObserver, Tags
+from tetherswarm.interface.swarm_io import Roster, SwarmIO
 from tetherswarm.planning.tether_plan import plan_tethers
 from tetherswarm.planning.types import Plan
-from tetherswarm.simulation import ConnectivitySample
 from tetherswarm.world import World
 
 if TYPE_CHECKING:
@@ -278,10 +279,12 @@ class RunResult:
 
 
 class _FaultInjector:
-    """A SwarmIO in front of the simulator that makes members fail (experiment layer).
+    """Makes members fail when their configuration is announced (experiment layer).
 
-    Scheduled events fail their member when the first command of their configuration
-    arrives; with a failure rate, each live sensor fails then with that probability.
+    A :class:`~tetherswarm.interface.observer.RunObserver`: scheduled events fail their
+    member when the controller announces the first command of their configuration; with a
+    failure rate, each live sensor fails then with that probability. The commands themselves
+    are not looked at.
     """
 
     def __init__(
@@ -298,12 +301,8 @@ class _FaultInjector:
         self._seen: set[int] = set()
         self.injected: list[tuple[int, str]] = []
 
-    @property
-    def roster(self) -> Roster:
-        return self._sim.roster
-
-    def execute(self, commands: Commands) -> Executed:
-        i = commands.configuration
+    def announce(self, tags: Tags) -> None:
+        i = tags.configuration
         if i >= 1 and i not in self._seen:
             self._seen.add(i)
             roster = self._sim.roster
@@ -317,29 +316,16 @@ class _FaultInjector:
             for m in sorted(set(fail)):
                 self._sim.fail_member(m)
                 self.injected.append((i, roster.name(m)))
-        return self._sim.execute(commands)
-
-    def sense(self) -> Measurements:
-        return self._sim.sense()
 
 
 class _Progress:
-    """A SwarmIO in front of the simulator that reports each command's stage and configuration."""
+    """Reports the stage and configuration of every announced command (a RunObserver)."""
 
-    def __init__(self, io: SwarmIO, report: Callable[[str, int], None]) -> None:
-        self._io = io
+    def __init__(self, report: Callable[[str, int], None]) -> None:
         self._report = report
 
-    @property
-    def roster(self) -> Roster:
-        return self._io.roster
-
-    def execute(self, commands: Commands) -> Executed:
-        self._report(commands.stage, commands.configuration)
-        return self._io.execute(commands)
-
-    def sense(self) -> Measurements:
-        return self._io.sense()
+    def announce(self, tags: Tags) -> None:
+        self._report(tags.stage, tags.configuration)
 
 
 @dataclass
@@ -353,14 +339,6 @@ class _Score:
     X_final: FloatArray | None = None
     tether_connected: bool | None = None
     intermediate_connected: bool | None = None
-
-
-def _fraction(
-    samples: Sequence[ConnectivitySample], i: int, stages: tuple[str, ...]
-) -> float | None:
-    """Fraction of the samples of configuration ``i`` in ``stages`` whose chain held."""
-    flags = [s.connected for s in samples if s.configuration == i and s.stage in stages]
-    return float(np.mean(flags)) if flags else None
 
 
 def _contact_counts(sim: Any, world: World) -> dict[tuple[int, bool], int]:
@@ -422,11 +400,15 @@ def run_scenario(
         landmarks.
     progress : callable, optional
         Called as ``progress(stage, configuration)``: ``("planning", 0)`` before planning,
-        then with the stage and configuration of every command sent to the robots.
+        then with the stage and configuration the controller announces for every command.
 
     Scenario events are injected here, in the experiment layer: ``sensor_failure`` (and the
-    random ``faults.sensor_failure_rate``) through the simulator's ``fail_member``;
-    ``switch_failure`` through :class:`~tetherswarm.experiments.injectors.SwitchFailure`.
+    random ``faults.sensor_failure_rate``) through the simulator's ``fail_member`` when the
+    controller announces the first command of the event's configuration; ``switch_failure``
+    through :class:`~tetherswarm.experiments.injectors.SwitchFailure`. The controller's
+    announcements (:mod:`tetherswarm.interface.observer`) reach the backend only as labels of
+    its log, through a :class:`~tetherswarm.experiments.recording.RunRecorder`, which also
+    scores the connectivity fractions from the true poses and the announced chains.
 
     Raises
     ------
@@ -473,6 +455,7 @@ def run_scenario(
                                sensing=setup.sensing, rng=sim_rng,
                                record_frames=record_frames)  # fmt: skip
     io: SwarmIO = sim
+    listeners: list[RunObserver] = []  # told the controller's announcements (RunRecorder)
     injector: _FaultInjector | None = None
     scheduled: dict[int, list[int]] = {}
     for ev in setup.events:
@@ -481,7 +464,7 @@ def run_scenario(
             scheduled.setdefault(ev.configuration, []).append(roster.sensor_member(k))
     if scheduled or setup.faults.sensor_failure_rate > 0.0:
         injector = _FaultInjector(sim, scheduled, setup.faults.sensor_failure_rate, fault_rng)
-        io = injector
+        listeners.append(injector)
     slips: list[Any] = []
     if strategy == "tether" and plan is not None:
         for ev in setup.events:
@@ -490,10 +473,12 @@ def run_scenario(
                 slip = SwitchFailure(io, sim, plan, configuration=ev.configuration,
                                      member=roster.sensor_member(k))  # fmt: skip
                 slips.append(slip)
+                listeners.append(slip)
                 io = slip
 
     if progress is not None:
-        io = _Progress(io, progress)
+        listeners.append(_Progress(progress))
+    recorder = RunRecorder(sim, listeners)
 
     robots = roster.robots
     scores: dict[int, _Score] = {}
@@ -534,22 +519,22 @@ def run_scenario(
         try:
             log = run_tether_strategy(io, plan, motion=setup.motion, sensing=setup.sensing,
                                       params=controller, on_checkpoint=on_checkpoint,
-                                      replan=replanner)  # fmt: skip
+                                      replan=replanner, observer=recorder)  # fmt: skip
         except RunAborted as exc:
             aborted = exc
             log = exc.partial if isinstance(exc.partial, RunLog) else RunLog("tether")
     elif strategy == "open-loop":
         log = run_open_loop(io, configurations, motion=setup.motion, on_checkpoint=on_checkpoint,
-                            world=setup.world.known())  # fmt: skip
+                            world=setup.world.known(), observer=recorder)  # fmt: skip
     elif strategy == "inchworm":
         log = run_inchworm(io, configurations, setup.world.known(), motion=setup.motion,
                            sensing=setup.sensing, params=controller,
                            inchworm=inchworm if inchworm is not None else setup.inchworm,
-                           on_checkpoint=on_checkpoint)  # fmt: skip
+                           on_checkpoint=on_checkpoint, observer=recorder)  # fmt: skip
     else:
         log = run_static(io, configurations, setup.world.known(), motion=setup.motion,
                          sensing=setup.sensing, planner=setup.planner, params=controller,
-                         on_checkpoint=on_checkpoint)  # fmt: skip
+                         on_checkpoint=on_checkpoint, observer=recorder)  # fmt: skip
     t_run = time.perf_counter() - t0
 
     contacts = _contact_counts(sim, setup.world)
@@ -566,8 +551,8 @@ def run_scenario(
         e_final.append(s.e_m_steps[-1])
         travel.append(m_i)
         inter = [p for p in rec.placements if p.tether_kind == "intermediate"]
-        frac = _fraction(sim.log.connectivity, i, ("initial", "correction"))
-        switch_frac = _fraction(sim.log.connectivity, i, ("tether",))
+        frac = recorder.connectivity_fraction(i, ("initial", "correction"))
+        switch_frac = recorder.connectivity_fraction(i, ("tether",))
         results.append(
             ConfigurationResult(
                 index=i,

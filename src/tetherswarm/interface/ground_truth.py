@@ -5,10 +5,15 @@ for the controller and :class:`GroundTruth` for the experiment layer, which scor
 against truth and injects faults. Planning, estimation and control never receive a
 :class:`GroundTruth`: it is typed here so that the one place that does
 (:mod:`tetherswarm.experiments.single_run` and the fault injectors) says so.
+
+What the controller says about itself reaches a backend only through :meth:`GroundTruth.label`
+(the experiment layer passes on the announcements of :mod:`~tetherswarm.interface.observer`),
+and only names what the log records; the truth never depends on it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -49,6 +54,14 @@ class GroundTruth(Protocol):
 
     def displace_member(self, member: int, delta: FloatArray) -> None:
         """Move a member's true position by ``delta (2,)`` [mm] without it knowing."""
+        ...
+
+    def label(self, stage: str, configuration: int) -> None:
+        """Label what the log records from now on (contacts, frames); nothing else."""
+        ...
+
+    def watch(self, callback: Callable[[], None]) -> None:
+        """Call ``callback()`` at every motion sample (the instants the chain is scored at)."""
         ...
 
 

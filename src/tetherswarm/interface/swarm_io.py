@@ -82,15 +82,12 @@ class Commands:
         reaches ``guard_distance``, or the member is no longer sensed. ``-1``: no guard.
     guard_distance : (k,) float array, optional
         Guard threshold [mm].
-    stage : str
-        Label for the log: ``"tether"``, ``"initial"``, ``"correction"``, ...
-    configuration : int
-        Index of the configuration the move belongs to.
-    connectivity_point : str or None
-        ``"L0"``, ``"L1"``, ...: the point the tether connects to during this move.
-    chain : tuple of int
-        Tether member indices in node order from the connectivity point outward; with
-        ``connectivity_point`` it lets the robots' log record whether the chain held.
+    stage, configuration, connectivity_point, chain
+        A copy of the controller's announcement for these commands
+        (:class:`~tetherswarm.interface.observer.Tags`), kept for a driver's own log and
+        for code written against it. Nothing of this package reads them: backends decide
+        motion, contact, reveals and link cuts from their own state, and logs are labelled
+        through a :class:`~tetherswarm.interface.observer.RunObserver`.
     """
 
     members: IntArray
