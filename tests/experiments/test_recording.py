@@ -16,6 +16,8 @@ import numpy as np
 import pytest
 
 from tetherswarm import registry
+from tetherswarm.control.baselines import run_static, static_drop_points
+from tetherswarm.control.controller import initial_poses
 from tetherswarm.experiments.recording import RunRecorder
 from tetherswarm.experiments.scenario import builtin_scenario_path, load_scenario
 from tetherswarm.experiments.single_run import RunResult, _FaultInjector, run_scenario
@@ -160,3 +162,48 @@ def test_contacts_carry_the_announced_label_not_the_commanded_one() -> None:
     assert ex.contact.tolist() == [True]
     assert [(c.stage, c.configuration, c.member) for c in sim.log.contacts] == [("initial", 5, 1)]
     assert heard == [tags]
+
+
+def test_every_command_is_announced_once_just_before_it_goes_out() -> None:
+    setup = load_scenario(builtin_scenario_path("fig11")).setup()
+    configurations = setup.configurations[:3]
+    trace: list[tuple[str, Any]] = []
+
+    class Door:
+        """The simulator; notes each command with the announcement that preceded it."""
+
+        def __init__(self, sim: SimulatedSwarm) -> None:
+            self.sim = sim
+
+        @property
+        def roster(self) -> Roster:
+            return self.sim.roster
+
+        def execute(self, commands: Commands) -> Executed:
+            trace.append(("execute", commands))
+            return self.sim.execute(commands)
+
+        def sense(self) -> Measurements:
+            return self.sim.sense()
+
+    class Observer:
+        def announce(self, tags: Tags) -> None:
+            trace.append(("announce", tags))
+
+    roster = Roster(setup.roster.n_robots,
+                    len(static_drop_points(configurations, setup.planner.spacing)[0]))  # fmt: skip
+    sim = SimulatedSwarm(setup.world, roster, initial_poses(configurations[0], roster),
+                         motion=setup.motion, sensing=setup.sensing,
+                         rng=np.random.default_rng(1))  # fmt: skip
+    run_static(Door(sim), configurations, setup.world.known(), motion=setup.motion,
+               sensing=setup.sensing, planner=setup.planner, params=setup.controller,
+               observer=Observer())  # fmt: skip
+    kinds = [k for k, _ in trace]
+    assert kinds and kinds == ["announce", "execute"] * (len(kinds) // 2)
+    for (_, tags), (_, commands) in zip(trace[::2], trace[1::2], strict=True):
+        # The commands' copy (kept for drivers) agrees with what was announced.
+        copy = Tags(commands.stage, commands.configuration, commands.connectivity_point,
+                    commands.chain)  # fmt: skip
+        assert tags == copy
+    assert {t.configuration for k, t in trace if k == "announce"} == {1, 2}
+    assert any(t.chain for k, t in trace if k == "announce")  # the static tether was announced
