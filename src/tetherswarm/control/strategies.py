@@ -2,7 +2,7 @@
 
 A strategy drives the robots through the configurations ``C_1..C_nc`` through
 :class:`~tetherswarm.interface.swarm_io.SwarmIO` only, keeping its own belief. Every
-strategy is called the same way, ``drive(io, task, on_checkpoint=...) -> RunLog``
+strategy is called the same way, ``drive(io, task, on_checkpoint=..., observer=...) -> RunLog``
 (:class:`Drive`): the :class:`Task` holds everything it may know (the path, the *known*
 world, the models and the settings, a tether plan when it executes one); the
 :class:`~tetherswarm.control.log.RunLog` is its record. A :class:`Strategy` is what the
@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from tetherswarm.control.inchworm import InchwormParams
     from tetherswarm.control.log import Checkpoint, RunLog
     from tetherswarm.control.params import ControllerParams
+    from tetherswarm.interface.observer import RunObserver
     from tetherswarm.models.motion import MotionModel
     from tetherswarm.models.sensing import SensingModel
     from tetherswarm.models.swarm import SwarmConfiguration
@@ -81,7 +82,9 @@ class Drive(Protocol):
     """The one signature of a strategy: drive ``io`` through ``task``, return the record.
 
     ``on_checkpoint`` is called at the checkpoints of every configuration (the experiment
-    layer scores the run there, against the truth it alone holds).
+    layer scores the run there, against the truth it alone holds); ``observer`` is told,
+    before every command, what the command is for
+    (:class:`~tetherswarm.interface.observer.Tags`).
     """
 
     def __call__(
@@ -90,6 +93,7 @@ class Drive(Protocol):
         task: Task,
         *,
         on_checkpoint: Callable[[Checkpoint], None] | None = None,
+        observer: RunObserver | None = None,
     ) -> RunLog:
         """Run the strategy and return its :class:`~tetherswarm.control.log.RunLog`."""
         ...
@@ -128,31 +132,44 @@ class Strategy:
 
 # --- the built-in strategies -------------------------------------------------------------------
 def drive_tether(
-    io: SwarmIO, task: Task, *, on_checkpoint: Callable[[Checkpoint], None] | None = None
+    io: SwarmIO,
+    task: Task,
+    *,
+    on_checkpoint: Callable[[Checkpoint], None] | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Drive the tether strategy (paper IV.B) on ``task.plan``."""
     if task.plan is None:
         raise ValueError("task.plan: the tether strategy needs a plan, got None")
     return run_tether_strategy(io, task.plan, motion=task.motion, sensing=task.sensing,
                                params=task.controller, on_checkpoint=on_checkpoint,
-                               replan=task.replan)  # fmt: skip
+                               replan=task.replan, observer=observer)  # fmt: skip
 
 
 def drive_open_loop(
-    io: SwarmIO, task: Task, *, on_checkpoint: Callable[[Checkpoint], None] | None = None
+    io: SwarmIO,
+    task: Task,
+    *,
+    on_checkpoint: Callable[[Checkpoint], None] | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Drive the open-loop baseline: dead reckoning only (paper V)."""
     return run_open_loop(io, task.configurations, motion=task.motion,
-                         on_checkpoint=on_checkpoint, world=task.world)  # fmt: skip
+                         on_checkpoint=on_checkpoint, world=task.world,
+                         observer=observer)  # fmt: skip
 
 
 def drive_static(
-    io: SwarmIO, task: Task, *, on_checkpoint: Callable[[Checkpoint], None] | None = None
+    io: SwarmIO,
+    task: Task,
+    *,
+    on_checkpoint: Callable[[Checkpoint], None] | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Drive the static-sensor baseline (paper VI.A)."""
     return run_static(io, task.configurations, task.world, motion=task.motion,
                       sensing=task.sensing, planner=task.planner, params=task.controller,
-                      on_checkpoint=on_checkpoint)  # fmt: skip
+                      on_checkpoint=on_checkpoint, observer=observer)  # fmt: skip
 
 
 def static_team(task: Task) -> Roster:
@@ -162,12 +179,16 @@ def static_team(task: Task) -> Roster:
 
 
 def drive_inchworm(
-    io: SwarmIO, task: Task, *, on_checkpoint: Callable[[Checkpoint], None] | None = None
+    io: SwarmIO,
+    task: Task,
+    *,
+    on_checkpoint: Callable[[Checkpoint], None] | None = None,
+    observer: RunObserver | None = None,
 ) -> RunLog:
     """Drive the anchor-based (inchworm) strategy."""
     return run_inchworm(io, task.configurations, task.world, motion=task.motion,
                         sensing=task.sensing, params=task.controller, inchworm=task.inchworm,
-                        on_checkpoint=on_checkpoint)  # fmt: skip
+                        on_checkpoint=on_checkpoint, observer=observer)  # fmt: skip
 
 
 def robots_only(task: Task) -> Roster:
