@@ -11,9 +11,16 @@ from shapely.geometry import Point, Polygon
 
 from tetherswarm.cli import main
 from tetherswarm.errors import InfeasibleError
-from tetherswarm.experiments.generalization import export_world, trial_generalization
-from tetherswarm.experiments.monte_carlo import StudyOptions
+from tetherswarm.experiments.generalization import (
+    PAIRS,
+    STRATEGIES,
+    export_world,
+    label,
+    trial_generalization,
+)
+from tetherswarm.experiments.monte_carlo import StudyOptions, get_study
 from tetherswarm.experiments.scenario import load_scenario, scenario_from_data
+from tetherswarm.experiments.store import Store
 from tetherswarm.experiments.worlds import (
     OBSTACLE_KINDS,
     WorldRanges,
@@ -124,24 +131,50 @@ def test_an_exported_world_replays_as_the_same_scenario(tmp_path: Path) -> None:
     assert [o.known for o in loaded.world.obstacles] == [o.known for o in direct.world.obstacles]
 
 
-def test_a_trial_runs_both_strategies_and_counts_contacts() -> None:
+def test_a_trial_runs_every_strategy_and_counts_contacts() -> None:
     ss = np.random.SeedSequence(6, spawn_key=(0,))
     rows = trial_generalization(0, ss, {"seed": 6, "ranges": TINY, "overrides": []})
     by = {(r.strategy, r.configuration): r.metrics for r in rows}
     assert by[("world", None)]["refused"] == 0.0
-    for label in ("tether", "open_loop"):
-        run = by[(label, None)]
+    assert STRATEGIES == ("tether", "open-loop", "inchworm")
+    for name in STRATEGIES:
+        run = by[(label(name), None)]
         assert run["failed"] in (0.0, 1.0)
         assert run["contacts_known"] is not None and run["contacts_known"] >= 0
         assert run["no_known_contact"] == float(run["contacts_known"] == 0)
-        per_configuration = [m for (s, c), m in by.items() if s == label and c is not None]
+        per_configuration = [m for (s, c), m in by.items() if s == label(name) and c is not None]
+        assert len(per_configuration) == 2  # TINY: two configurations
         assert sum(m["contacts_known"] for m in per_configuration) <= run["contacts_known"]
     assert "all_connected" in by[("tether", None)]
+    # The inchworm has no tether, but it localizes: integrity scores, no connectivity.
+    inchworm = by[("inchworm", None)]
+    assert "tether_connected" not in inchworm and "all_connected" not in inchworm
+    assert inchworm["silent_failures"] >= 0.0 and inchworm["clean"] in (0.0, 1.0)
     # Integrity scores: open loop raises no integrity event (it is clean by design).
     assert by[("open_loop", None)]["clean"] == 1.0
     assert by[("tether", None)]["silent_failures"] >= 0.0
-    ratio = by[("tether_vs_open_loop", None)]
-    assert ratio["below"] == float(ratio["ratio"] < 1.0)
+    for a, b in PAIRS:
+        ratio = by[(f"{a}_vs_{b}", None)]
+        assert ratio["ratio"] == pytest.approx(by[(a, None)]["p_m"] / by[(b, None)]["p_m"])
+        assert ratio["below"] == float(ratio["ratio"] < 1.0)
+
+
+def test_a_store_made_before_the_inchworm_rows_is_refused_by_name(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    store = tmp_path / "old.sqlite"
+    prepared = get_study("generalization").prepare(StudyOptions(runs=1, seed=1))
+    old = {"study": "generalization", "seed": 1, **prepared.identity,
+           "scenario": "generated worlds"}  # what the study wrote before the inchworm rows
+    Store.open(store, old, 1).close()
+    code = main(["experiment", "generalization", "--runs", "1", "--store", str(store),
+                 "--out", str(tmp_path), "--no-progress", "--no-plot"])  # fmt: skip
+    assert code == 2
+    assert capsys.readouterr().err.strip() == (
+        f'error: store {store} was created with scenario = "generated worlds", but this run '
+        'has scenario = "generated worlds; strategies tether, open-loop, inchworm"; pass '
+        "another --store (an existing store is never overwritten)"
+    )
 
 
 def test_export_world_on_a_study_without_worlds_exits_2(

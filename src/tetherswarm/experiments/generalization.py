@@ -1,9 +1,9 @@
-"""The ``generalization`` study: the tether strategy and open loop on generated worlds.
+"""The ``generalization`` study: tether, open loop and inchworm on generated worlds.
 
 ``tetherswarm experiment generalization --runs N --seed S`` runs, for ``k = 0 .. N - 1``,
 world ``k`` of seed ``S`` (:func:`~tetherswarm.experiments.worlds.generate_world`, drawn from
-the first child of trial ``k``'s stream) with the tether strategy and with open loop on the
-second child (common random numbers: both see the same noise where they do the same thing).
+the first child of trial ``k``'s stream) with each strategy of :data:`STRATEGIES` on the
+second child (common random numbers: they see the same noise where they do the same thing).
 ``--export-world K`` writes world ``K`` as a scenario file instead, for ``tetherswarm run``.
 
 Rows of a trial:
@@ -12,19 +12,25 @@ Rows of a trial:
   to :attr:`~tetherswarm.experiments.worlds.WorldRanges.max_sensors`), ``n_min``,
   ``n_sensors``, ``n_obstacles``, ``n_unknown``, ``n_landmarks``, ``n_robots``,
   ``n_configurations``, ``reach``;
-- ``tether`` and ``open_loop`` (not for a refused world), per configuration ``e_m``,
+- ``tether``, ``open_loop`` and ``inchworm`` (not for a refused world), per configuration ``e_m``,
   ``contacts_known``, ``contacts_unknown`` and for the tether ``tether_connected``; per run
   ``failed`` (the run aborted), ``p_m``, ``contacts_known``, ``contacts_unknown``,
   ``no_known_contact`` (1 when no member touched a known obstacle) and for the tether
   ``tether_connected`` (fraction of configurations) and ``all_connected``, and its integrity
   scores (:func:`~tetherswarm.experiments.single_run.integrity_scores`): ``silent_failures``,
   ``false_alarms`` and ``false_alarm_rate`` (per configuration), ``coverage``,
-  ``sharpness``, ``clean`` (1 when no integrity event was raised) and ``unresolved``;
-- ``tether_vs_open_loop`` (per run, both completed): ``ratio`` of their ``p_m``,
-  ``within_0_2`` (ratio <= 0.2) and ``below`` (ratio < 1).
+  ``sharpness``, ``clean`` (1 when no integrity event was raised) and ``unresolved``; the
+  inchworm has the integrity scores too (it localizes), and no tether;
+- ``A_vs_B`` for the pairs of :data:`PAIRS` (per run, both completed): ``ratio`` of their
+  ``p_m``, ``within_0_2`` (ratio <= 0.2) and ``below`` (ratio < 1).
 
 ``summary.json`` adds ``generalization``: the refusal rate and each refused world's reason,
-and per strategy the fraction of runs without contact with a known obstacle.
+per strategy the fraction of runs without contact with a known obstacle (and the integrity
+means where they apply), and the paired comparisons of ``p_m`` (paired t and Wilcoxon, 99 %).
+
+The strategies are part of a store's identity (its ``scenario`` names them): a store made
+before the inchworm rows (``scenario = "generated worlds"``) is refused with a message
+naming both, not resumed with trials that lack them.
 """
 
 from __future__ import annotations
@@ -40,7 +46,7 @@ from tetherswarm.control.log import INTEGRITY_EVENTS
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow
-from tetherswarm.experiments.studies import STUDIES, content_hash, register
+from tetherswarm.experiments.studies import STUDIES, content_hash, paired_difference, register
 from tetherswarm.experiments.worlds import (
     DEFAULT_SEED,
     GeneratedWorld,
@@ -51,8 +57,22 @@ from tetherswarm.experiments.worlds import (
 
 #: Worlds of a study run unless ``--runs`` says otherwise.
 DEFAULT_RUNS = 200
-#: Strategy -> row label.
-STRATEGIES = {"tether": "tether", "open-loop": "open_loop"}
+#: Strategies of the study, by their registry names; a strategy's rows are labelled with
+#: its name, ``-`` written ``_`` (:func:`label`).
+STRATEGIES = ("tether", "open-loop", "inchworm")
+#: Per-run comparisons ``A_vs_B`` (row labels): the ratio of their ``p_m``.
+PAIRS = (("tether", "open_loop"), ("inchworm", "open_loop"), ("inchworm", "tether"))
+#: A store's ``scenario`` identity: the worlds and the strategies run on them.
+SCENARIO = "generated worlds; strategies " + ", ".join(STRATEGIES)
+
+
+def label(strategy: str) -> str:
+    """Row label of a strategy.
+
+    >>> label("open-loop")
+    'open_loop'
+    """
+    return strategy.replace("-", "_")
 
 
 def _world_row(world: GeneratedWorld) -> Row:
@@ -143,18 +163,19 @@ def trial_generalization(
         return rows
     setup = world_scenario(world, tuple(settings["overrides"])).setup()
     p_m: dict[str, float] = {}
-    for strategy, label in STRATEGIES.items():
+    for strategy in STRATEGIES:
         try:
             result: Any = run_scenario(setup, strategy=strategy, rng=fresh_generator(noise_ss))
-            p_m[label] = float(result.p_m)
+            p_m[label(strategy)] = float(result.p_m)
         except (InfeasibleError, RunAborted) as exc:
             result = exc
-        rows += _strategy_rows(label, result, tether=strategy == "tether")
-    if len(p_m) == 2 and p_m["open_loop"] > 0.0:
-        ratio = p_m["tether"] / p_m["open_loop"]
-        rows.append(Row("tether_vs_open_loop", None, {
-            "ratio": ratio, "within_0_2": float(ratio <= 0.2), "below": float(ratio < 1.0),
-        }))  # fmt: skip
+        rows += _strategy_rows(label(strategy), result, tether=strategy == "tether")
+    for a, b in PAIRS:
+        if a in p_m and b in p_m and p_m[b] > 0.0:
+            ratio = p_m[a] / p_m[b]
+            rows.append(Row(f"{a}_vs_{b}", None, {
+                "ratio": ratio, "within_0_2": float(ratio <= 0.2), "below": float(ratio < 1.0),
+            }))  # fmt: skip
     return rows
 
 
@@ -176,7 +197,7 @@ def _prepare(options: StudyOptions) -> Prepared:
     seed = DEFAULT_SEED if options.seed is None else int(options.seed)
     settings = {"ranges": dataclasses.asdict(ranges), "overrides": list(overrides)}
     identity = {
-        "scenario": "generated worlds",
+        "scenario": SCENARIO,
         "scenario_hash": content_hash(settings),
         "settings": settings,
     }
@@ -197,7 +218,7 @@ def _mean(stored: list[StoredRow], strategy: str, metric: str) -> tuple[float | 
 def _extras(
     summary_rows: list[dict[str, Any]], stored: list[StoredRow], prepared: Prepared
 ) -> dict[str, Any]:
-    """Refusal rate with the reasons, and per strategy the contact-free fraction."""
+    """Refusal rate with the reasons, per strategy the contact-free fraction, paired tests."""
     refused_trials = sorted(
         r.trial for r in stored if r.strategy == "world" and r.metrics.get("refused") == 1.0
     )
@@ -212,25 +233,26 @@ def _extras(
         "refusal_rate": len(refused_trials) / worlds if worlds else None,
         "refusals": refusals,
     }
-    for label in STRATEGIES.values():
-        free, n = _mean(stored, label, "no_known_contact")
+    for name in map(label, STRATEGIES):
+        free, n = _mean(stored, name, "no_known_contact")
         entry: dict[str, Any] = {"runs": n, "no_known_contact_fraction": free}
-        entry["failed_fraction"], _ = _mean(stored, label, "failed")
-        entry["contacts_known_mean"], _ = _mean(stored, label, "contacts_known")
-        entry["contacts_unknown_mean"], _ = _mean(stored, label, "contacts_unknown")
-        if label == "tether":
-            entry["all_connected_fraction"], _ = _mean(stored, label, "all_connected")
-            entry["connected_fraction"], _ = _mean(stored, label, "tether_connected")
-            silent = [r.metrics.get("silent_failures") for r in stored
-                      if r.strategy == label and r.configuration is None]  # fmt: skip
-            entry["silent_failures_total"] = float(sum(v for v in silent if v is not None))
+        entry["failed_fraction"], _ = _mean(stored, name, "failed")
+        entry["contacts_known_mean"], _ = _mean(stored, name, "contacts_known")
+        entry["contacts_unknown_mean"], _ = _mean(stored, name, "contacts_unknown")
+        if name == "tether":
+            entry["all_connected_fraction"], _ = _mean(stored, name, "all_connected")
+            entry["connected_fraction"], _ = _mean(stored, name, "tether_connected")
+        silent = [v for r in stored if r.strategy == name and r.configuration is None
+                  and (v := r.metrics.get("silent_failures")) is not None]  # fmt: skip
+        if silent:  # the strategies that localize
+            entry["silent_failures_total"] = float(sum(silent))
             for metric in ("false_alarm_rate", "coverage", "sharpness", "clean", "unresolved"):
-                entry[f"{metric}_mean"], _ = _mean(stored, label, metric)
-        out[label] = entry
-    for metric in ("within_0_2", "below"):
-        out[f"tether_vs_open_loop_{metric}_fraction"], _ = _mean(
-            stored, "tether_vs_open_loop", metric
-        )
+                entry[f"{metric}_mean"], _ = _mean(stored, name, metric)
+        out[name] = entry
+    for a, b in PAIRS:
+        for metric in ("within_0_2", "below"):
+            out[f"{a}_vs_{b}_{metric}_fraction"], _ = _mean(stored, f"{a}_vs_{b}", metric)
+    out["paired"] = [paired_difference(stored, a, b) for a, b in PAIRS]
     return {"generalization": out}
 
 
@@ -254,7 +276,7 @@ if "generalization" not in STUDIES:
     register(
         Study(
             name="generalization",
-            title="Generalization: tether vs open loop on generated obstacle worlds",
+            title="Generalization: tether, open loop and inchworm on generated obstacle worlds",
             trial=trial_generalization,
             prepare=_prepare,
             extras=_extras,

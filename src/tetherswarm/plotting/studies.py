@@ -424,18 +424,21 @@ def plot_generalization(summary: Summary) -> Figure:
     fig, (ax, ax2) = _subplots(1, 2, figsize=(10, 4), gridspec_kw={"width_ratios": [1.6, 1]})
     _errorbar(ax, summary, "open_loop", "e_m", marker="D", color="tab:green", label="open loop")
     _errorbar(ax, summary, "tether", "e_m", marker="o", color="tab:red", label="tether")
+    _errorbar(ax, summary, "inchworm", "e_m", marker="^", color="tab:orange", label="inchworm")
     _finish_per_configuration(ax, summary)
     g = summary.get("generalization", {})
-    bars = [
-        ("worlds refused", g.get("refusal_rate")),
-        ("tether: no known contact", g.get("tether", {}).get("no_known_contact_fraction")),
-        ("open loop: no known contact",
-         g.get("open_loop", {}).get("no_known_contact_fraction")),
-        ("tether: every tether connected", g.get("tether", {}).get("all_connected_fraction")),
-    ]
-    labels = [label for label, _ in bars]
-    values = [0.0 if v is None else float(v) for _, v in bars]
-    ax2.barh(range(len(bars)), values, color=["0.5", "tab:red", "tab:green", "tab:red"])
+    bars = [("worlds refused", g.get("refusal_rate"), "0.5")]
+    for name, text, colour in (("tether", "tether", "tab:red"),
+                               ("open_loop", "open loop", "tab:green"),
+                               ("inchworm", "inchworm", "tab:orange")):  # fmt: skip
+        if name in g:  # a summary from before the inchworm rows has none for it
+            bars.append((f"{text}: no known contact", g[name].get("no_known_contact_fraction"),
+                         colour))  # fmt: skip
+    bars.append(("tether: every tether connected",
+                 g.get("tether", {}).get("all_connected_fraction"), "tab:red"))  # fmt: skip
+    labels = [label for label, _, _ in bars]
+    values = [0.0 if v is None else float(v) for _, v, _ in bars]
+    ax2.barh(range(len(bars)), values, color=[c for _, _, c in bars])
     ax2.set_yticks(range(len(bars)), labels, fontsize=8)
     ax2.set_xlim(0, 1)
     ax2.set_xlabel("fraction of worlds / runs")
