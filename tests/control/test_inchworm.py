@@ -13,6 +13,7 @@ from tetherswarm.control.inchworm import (
     InchwormParams,
     Phase,
     PhasePlan,
+    drift_cost,
     planned_moves,
     robot_readings,
     run_inchworm,
@@ -168,6 +169,23 @@ def test_criterion_prefers_well_known_anchors_and_more_readings() -> None:
     assert np.isinf(selection_cost(stuck, np.array([[True, False]]), **kw)[0])
 
 
+def test_drift_criterion_prefers_spread_anchors_and_movers_among_them() -> None:
+    kw = dict(motion=MotionModel(), sensing=SensingModel(), radius=160.0)
+    mover = np.array([[True, False, False]])  # robot 0 moves 100 mm along +x, to (100, 0)
+    wide = _plan([[0, 0], [0, 60], [0, -60]], [100, 0, 0], [1.0, 1.0, 1.0])
+    narrow = _plan([[0, 0], [0, 10], [0, -10]], [100, 0, 0], [1.0, 1.0, 1.0])
+    among = _plan([[0, 0], [100, 60], [100, -60]], [100, 0, 0], [1.0, 1.0, 1.0])
+    c_wide, c_narrow, c_among = (drift_cost(p, mover, **kw)[0] for p in (wide, narrow, among))
+    # The anchors' frame turns less the wider they stand; its turn moves a mover by its
+    # distance from them (100 mm ahead of both pairs, level with the last).
+    assert c_among < c_wide < c_narrow
+    # Their own (absolute) uncertainty is common to every choice: it does not enter.
+    vague = _plan([[0, 0], [0, 60], [0, -60]], [100, 0, 0], [1.0, 100.0, 100.0])
+    assert drift_cost(vague, mover, **kw)[0] == pytest.approx(c_wide)
+    stuck = _plan([[0, 0], [100, 60]], [0, 0], [1.0, 1.0])
+    assert np.isinf(drift_cost(stuck, np.array([[True, False]]), **kw)[0])
+
+
 def test_moves_are_shortened_to_stay_within_reach_of_an_anchor() -> None:
     plan = _plan([[0, 0], [-50, 0], [150, 0]], [100, 0, 0], [1.0, 1.0, 1.0])
     s = planned_moves(plan, np.array([[True, False, True], [True, False, False]]), 80.0)
@@ -179,6 +197,9 @@ def test_bad_parameters_are_named() -> None:
     with pytest.raises(ValueError, match=r"^InchwormParams.selection: must be one of optimal, "
                                          r"alternate, got 'best'$"):  # fmt: skip
         InchwormParams(selection="best")  # type: ignore[arg-type]
+    with pytest.raises(ValueError, match=r"^InchwormParams.criterion: must be one of drift, "
+                                         r"variance, got 'best'$"):  # fmt: skip
+        InchwormParams(criterion="best")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=r"^InchwormParams.anchor_fraction: must be in \(0, 1\)"):
         InchwormParams(anchor_fraction=1.0)
     setup, _ = _small()
@@ -210,9 +231,13 @@ def test_the_scenario_carries_the_settings_to_the_run() -> None:
     # The run used the scenario's rule: the same run with the default rule is different.
     default = run_scenario(setup, strategy="inchworm", seed=4, inchworm=InchwormParams())
     assert r.log.to_dict() != default.log.to_dict()
+    criterion, _ = packaged("table1", ("controller.inchworm.criterion=variance",))
+    assert criterion.inchworm == InchwormParams(criterion="variance")
     # A bad value is named with its place in the scenario.
     with pytest.raises(ScenarioError, match=r"controller\.inchworm\.selection: must be"):
         packaged("table1", ("controller.inchworm.selection=best",))
+    with pytest.raises(ScenarioError, match=r"controller\.inchworm\.criterion: "):
+        packaged("table1", ("controller.inchworm.criterion=best",))
 
 
 def test_paired_difference_is_the_paired_t_interval_over_common_trials() -> None:

@@ -61,6 +61,7 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
 SELECTIONS = ("optimal", "alternate")
+CRITERIA = ("drift", "variance")
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,10 @@ class InchwormParams:
         Movers of the approach that must turn more than ``PRE_TURN_MIN`` turn in place and are
         re-localized before they drive, as the tether strategy's robots do in their initial
         motion (corrective moves, a few millimetres long, do not).
+    criterion : {"drift", "variance"}
+        ``optimal``'s criterion: the swarm's expected drift per millimetre of progress
+        (:func:`drift_cost`), or the movers' position variance per millimetre with the
+        anchors taken as independent references (:func:`selection_cost`, the first version).
     """
 
     selection: Literal["optimal", "alternate"] = "optimal"
@@ -108,12 +113,18 @@ class InchwormParams:
     max_combinations: int = 5000
     face_first: bool = True
     cycle: bool = True
+    criterion: Literal["drift", "variance"] = "variance"
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTIONS:
             raise ValueError(
                 f"InchwormParams.selection: must be one of {', '.join(SELECTIONS)}, "
                 f"got {self.selection!r}"
+            )
+        if self.criterion not in CRITERIA:
+            raise ValueError(
+                f"InchwormParams.criterion: must be one of {', '.join(CRITERIA)}, "
+                f"got {self.criterion!r}"
             )
         if not 0.0 < self.anchor_fraction < 1.0:
             raise ValueError(
@@ -329,6 +340,110 @@ def selection_cost(
     return np.where(progress > MIN_MOVE, variance / np.maximum(progress, MIN_MOVE), np.inf)
 
 
+def _drift_phase(
+    plan: PhasePlan, movers: BoolArray, motion: MotionModel, sensing: SensingModel,
+    radius: float, region_los: Callable[[FloatArray, FloatArray], BoolArray] | None,
+    prior_floor: float,
+) -> tuple[FloatArray, FloatArray, FloatArray]:  # fmt: skip
+    """Return drift variances ``(c,)`` [mm^2], progress ``(c,)`` [mm] and ends ``(c, n, 2)``."""
+    c, n = movers.shape
+    s = planned_moves(plan, movers, radius)
+    u = plan.direction
+    q = plan.p_GR + s[..., None] * u
+    anchors = ~movers
+    n_A, n_M = anchors.sum(axis=1), movers.sum(axis=1)
+    var_d = 0.5 * sensing.sigma_distance**2  # per axis, from the two distance readings
+    # Rotation of the anchors' frame, fitted to |A| points known to var_d each (relative).
+    c_A = np.einsum("cj,cjk->ck", anchors, plan.p_GR) / np.maximum(n_A, 1)[:, None]
+    d_A = plan.p_GR - c_A[:, None, :]
+    spread = np.einsum("cj,cjk,cjk->c", anchors.astype(float), d_A, d_A)
+    var_phi = var_d / np.maximum(spread, var_d)
+    c_M = np.einsum("ci,cik->ck", movers, q) / np.maximum(n_M, 1)[:, None]
+    lever2 = np.sum((c_M - c_A) ** 2, axis=-1)
+    # Each mover's fix relative to the anchors (anchors exact): its move's dead-reckoned
+    # covariance fused with the readings of the anchors in reach and in sight.
+    h = np.arctan2(u[..., 1], u[..., 0])
+    turn = wrap_angle(h - plan.theta).reshape(-1)
+    Q = motion.covariance(turn, s.reshape(-1))[:, :2, :2].reshape(c, n, 2, 2)
+    R = np.stack([np.stack([np.cos(h), -np.sin(h)], -1), np.stack([np.sin(h), np.cos(h)], -1)],
+                 axis=-2)  # fmt: skip
+    perp = np.stack([-u[..., 1], u[..., 0]], axis=-1)
+    P_move = (
+        np.einsum("cnab,cnbd,cned->cnae", R, Q, R)
+        + (s**2 * plan.var_theta)[..., None, None] * (perp[..., :, None] * perp[..., None, :])
+        + prior_floor**2 * np.eye(2)
+    )
+    diff = q[:, :, None, :] - plan.p_GR[:, None, :, :]
+    r = np.hypot(diff[..., 0], diff[..., 1])
+    reads = movers[:, :, None] & anchors[:, None, :] & (r <= radius)
+    if region_los is not None and reads.any():
+        ci, ii, jj = np.nonzero(reads)
+        reads[ci, ii, jj] = region_los(q[ci, ii], plan.p_GR[ci, jj])
+    e = diff / np.maximum(r, MIN_MOVE)[..., None]
+    w = np.stack([-e[..., 1], e[..., 0]], axis=-1)
+    w_a = np.where(reads, 1.0 / var_d, 0.0)
+    w_c = np.where(reads, 1.0 / np.maximum(r**2 * sensing.sigma_bearing**2, 1e-12), 0.0)
+    info = (
+        np.linalg.inv(P_move)
+        + np.einsum("cij,cija,cijb->ciab", w_a, e, e)
+        + np.einsum("cij,cija,cijb->ciab", w_c, w, w)
+    )
+    fix = np.where(movers, np.trace(np.linalg.inv(info), axis1=-2, axis2=-1), 0.0)
+    drift = var_phi * lever2 * (n_M / n) ** 2 + fix.sum(axis=1) / n**2
+    return drift, s.sum(axis=1) / n, q
+
+
+def drift_cost(
+    plan: PhasePlan,
+    movers: BoolArray,
+    *,
+    motion: MotionModel,
+    sensing: SensingModel,
+    radius: float,
+    region_los: Callable[[FloatArray, FloatArray], BoolArray] | None = None,
+    prior_floor: float = 0.5,
+    cycle: bool = False,
+) -> FloatArray:
+    """Return the ``drift`` criterion for ``c`` candidate phases, ``movers (c, n)``.
+
+    The swarm's estimation error is almost all a common translation of the whole formation
+    (docs/INCHWORM.md), which no single reading sees; the criterion is the variance that a
+    phase adds to the swarm centroid's error per millimetre the centroid advances
+    [mm^2 per mm]. Mover ``i`` localizes relative to the anchors ``A``, so its fix carries
+    (a) the rotation error of the anchors' frame, the same for every mover: fitted to the
+    anchors' ``|A|`` believed positions, each known to ``sigma_d^2 / 2`` relative to the
+    others, it has variance ``var_phi = (sigma_d^2 / 2) / sum_j |p_j - c_A|^2`` and displaces
+    the movers' centroid by ``var_phi |c_M - c_A|^2`` (``c_M`` the centroid of their planned
+    ends, ``c_A`` the anchors'); and (b) its own fix relative to that frame, ``C_i`` (the
+    move's dead-reckoned covariance fused with the distance and bearing readings of the
+    anchors in reach and in sight, anchors exact), independent between movers. With ``n``
+    robots the centroid's added variance is ``var_phi |c_M - c_A|^2 (|M| / n)^2 + sum_i tr
+    C_i / n^2`` and its progress ``sum_i s_i / n``. The anchors' own absolute uncertainty is
+    common to every candidate and left out. ``cycle``: summed with the phase that follows
+    (the anchors that still have to move, anchored by the movers at their planned ends).
+
+    Returns
+    -------
+    (c,) ndarray
+        Infinite for a choice without progress.
+    """
+    movers = np.atleast_2d(np.asarray(movers, dtype=bool))
+    c = len(movers)
+    pl = plan.broadcast(c)
+    args = (motion, sensing, radius, region_los, prior_floor)
+    drift, progress, q = _drift_phase(pl, movers, *args)
+    if cycle:
+        second = ~movers & (pl.step > MIN_MOVE)
+        if second.any():
+            after = PhasePlan(q, pl.P_pos, pl.var_theta, pl.theta, pl.direction,
+                              np.where(second, pl.step, 0.0))  # fmt: skip
+            d2, p2, _ = _drift_phase(after, second, *args)
+            drift = drift + np.where(second.any(axis=1), d2, 0.0)
+            progress = progress + p2
+    n = movers.shape[1]
+    return np.where(progress > MIN_MOVE / n, drift / np.maximum(progress, MIN_MOVE / n), np.inf)
+
+
 # --- the controller --------------------------------------------------------------------------
 @dataclass
 class _State:
@@ -409,10 +524,11 @@ def _choose_movers(
     los = _line_of_sight(team.world)
     floor = team.params.localizer.prior_floor
 
+    criterion = drift_cost if iw.criterion == "drift" else selection_cost
+
     def cost(masks: BoolArray) -> FloatArray:
-        return selection_cost(plan, masks, motion=team.motion, sensing=team.sensing,
-                              radius=radius, region_los=los, prior_floor=floor,
-                              cycle=iw.cycle)  # fmt: skip
+        return criterion(plan, masks, motion=team.motion, sensing=team.sensing, radius=radius,
+                         region_los=los, prior_floor=floor, cycle=iw.cycle)  # fmt: skip
 
     if _n_choose(len(free), extra) <= iw.max_combinations:
         combos = list(itertools.combinations(free.tolist(), extra))

@@ -27,7 +27,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 from collections.abc import Mapping, Sequence
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
@@ -409,12 +409,14 @@ TABLE1 = register(
 
 
 # --- the anchor-based baseline (issue 21) ------------------------------------------------------
-#: Strategies of the ``inchworm`` study: label -> (strategy, inchworm selection or None).
-INCHWORM_ROWS: dict[str, tuple[str, Literal["optimal", "alternate"] | None]] = {
-    "open_loop": ("open-loop", None),
-    "tether": ("tether", None),
-    "inchworm": ("inchworm", "optimal"),
-    "inchworm_alternate": ("inchworm", "alternate"),
+#: Strategies of the ``inchworm`` study: label -> (strategy, ``controller.inchworm`` fields
+#: replaced for this row). ``inchworm_variance``: the first version of the criterion.
+INCHWORM_ROWS: dict[str, tuple[str, dict[str, str]]] = {
+    "open_loop": ("open-loop", {}),
+    "tether": ("tether", {}),
+    "inchworm": ("inchworm", {"selection": "optimal"}),
+    "inchworm_alternate": ("inchworm", {"selection": "alternate"}),
+    "inchworm_variance": ("inchworm", {"selection": "optimal", "criterion": "variance"}),
 }
 
 
@@ -449,10 +451,10 @@ def trial_inchworm(
     setup, noise = _setup_and_noise(ss, settings, random_path=random_path)
     est = settings["estimators"][0]
     rows: list[Row] = []
-    for label, (strategy, selection) in INCHWORM_ROWS.items():
+    for label, (strategy, fields) in INCHWORM_ROWS.items():
         kw: dict[str, Any] = {} if strategy == "open-loop" else {"estimator": est}
-        if selection is not None:  # the scenario's settings, with this selection rule
-            kw["inchworm"] = dataclasses.replace(setup.inchworm, selection=selection)
+        if strategy == "inchworm":  # the scenario's settings, with this row's rule
+            kw["inchworm"] = dataclasses.replace(setup.inchworm, **fields)
         rows += _growth_rows(label, _run(setup, strategy, noise, **kw))
     return rows
 
@@ -471,7 +473,9 @@ def _extras_inchworm(
             slopes[label] = {"mean": mean, "std": std, "ci99": [lo, hi], "n": len(v),
                              "unit": "mm of e_m per mm travelled"}  # fmt: skip
     pairs = [("inchworm", "inchworm_alternate"), ("inchworm", "tether"),
-             ("inchworm", "open_loop"), ("inchworm_alternate", "tether")]  # fmt: skip
+             ("inchworm", "open_loop"), ("inchworm_alternate", "tether"),
+             ("inchworm", "inchworm_variance"),
+             ("inchworm_variance", "inchworm_alternate")]  # fmt: skip
     return {
         "slope": slopes,
         "paired": [paired_difference(stored, a, b) for a, b in pairs]

@@ -137,6 +137,7 @@ INCHWORM_STYLE = {
     "tether": ("tether strategy", "o", "tab:red"),
     "inchworm": ("inchworm, optimal anchors", "^", "tab:orange"),
     "inchworm_alternate": ("inchworm, alternating halves", "v", "tab:brown"),
+    "inchworm_variance": ("inchworm, first criterion", "<", "tab:olive"),
 }
 
 
@@ -146,7 +147,7 @@ def plot_inchworm(summary: Summary) -> Figure:
     for k, (label, (legend, marker, color)) in enumerate(INCHWORM_STYLE.items()):
         x, m, err = _series(summary, label, "p_m_upto")
         if x:
-            ax.errorbar([v + 0.06 * (k - 1.5) for v in x], m,
+            ax.errorbar([v + 0.06 * (k - 2) for v in x], m,
                         yerr=[[e[0] for e in err], [e[1] for e in err]], capsize=3,
                         marker=marker, color=color, label=legend)  # fmt: skip
     ax.set_yscale("log")

@@ -324,6 +324,7 @@ class InchwormSpec(_Spec):
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _INCHWORM.max_corrections
     cycle: Bool = _INCHWORM.cycle
     face_first: Bool = _INCHWORM.face_first
+    criterion: Literal["drift", "variance"] = _INCHWORM.criterion
 
     def build(self) -> InchwormParams:
         """Build the :class:`InchwormParams`."""
@@ -331,7 +332,7 @@ class InchwormSpec(_Spec):
             selection=self.selection, anchor_fraction=self.anchor_fraction,
             anchor_count=self.anchor_count, max_step=self.max_step, reach=self.reach,
             max_phases=self.max_phases, max_corrections=self.max_corrections,
-            cycle=self.cycle, face_first=self.face_first,
+            cycle=self.cycle, face_first=self.face_first, criterion=self.criterion,
         )  # fmt: skip
 
 
