@@ -232,7 +232,7 @@ def test_the_scenario_carries_the_settings_to_the_run() -> None:
     default = run_scenario(setup, strategy="inchworm", seed=4, inchworm=InchwormParams())
     assert r.log.to_dict() != default.log.to_dict()
     criterion, _ = packaged("table1", ("controller.inchworm.criterion=variance",))
-    assert criterion.inchworm == InchwormParams(criterion="variance")
+    assert criterion.inchworm == InchwormParams(criterion="variance") != InchwormParams()
     # A bad value is named with its place in the scenario.
     with pytest.raises(ScenarioError, match=r"controller\.inchworm\.selection: must be"):
         packaged("table1", ("controller.inchworm.selection=best",))

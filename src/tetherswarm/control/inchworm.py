@@ -19,10 +19,12 @@ Anchor selection (:attr:`InchwormParams.selection`):
 - ``"alternate"``: the robots are split into two fixed halves by index; the halves take
   turns moving (a half with nothing left to do passes its turn);
 - ``"optimal"``: ``k`` anchors (:attr:`InchwormParams.anchor_fraction` of the swarm, or
-  :attr:`InchwormParams.anchor_count`) chosen to minimise :func:`selection_cost`, the
-  expected localization variance of the movers at their planned ends (Cramér-Rao bound from
-  the planned anchor positions, their covariances and the readings each mover will have),
-  per millimetre of progress toward the goals. docs/INCHWORM.md writes the criterion out.
+  :attr:`InchwormParams.anchor_count`) chosen to minimise :attr:`InchwormParams.criterion`:
+  :func:`drift_cost` (default), the variance a phase adds to the swarm centroid's error per
+  millimetre of progress (the anchors' frame rotation times the movers' lever, and each
+  mover's fix relative to the anchors), or :func:`selection_cost`, the movers' position
+  variance at their planned ends with the anchors as independent references, per
+  millimetre. docs/INCHWORM.md writes both out.
 
 Per configuration ``C_i``: the approach (phases until every robot has reached its goal once,
 at most :attr:`InchwormParams.max_phases`), a ``"initial"`` checkpoint, then up to
@@ -113,7 +115,7 @@ class InchwormParams:
     max_combinations: int = 5000
     face_first: bool = True
     cycle: bool = True
-    criterion: Literal["drift", "variance"] = "variance"
+    criterion: Literal["drift", "variance"] = "drift"
 
     def __post_init__(self) -> None:
         if self.selection not in SELECTIONS:
