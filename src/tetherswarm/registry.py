@@ -51,6 +51,7 @@ _ENTRIES: dict[str, dict[str, Any]] = {
         "a1-length": "tetherswarm.experiments.studies:A1_LENGTH",
         "a1-landmark": "tetherswarm.experiments.studies:A1_LANDMARK",
         "a1-nodes": "tetherswarm.experiments.studies:A1_NODES",
+        "inchworm": "tetherswarm.experiments.studies:INCHWORM",
         "faults": "tetherswarm.experiments.faults:FAULTS",
     },
 }

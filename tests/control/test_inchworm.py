@@ -290,3 +290,16 @@ def test_a_negative_error_slope_is_summarized_with_a_t_interval() -> None:
     assert row["metric"] == "slope" and row["interval"] == "t"
     assert row["mean"] == pytest.approx(-0.04 / 3)
     assert row["ci99"][0] < row["mean"] < row["ci99"][1] and row["ci99"][0] < -0.03
+
+
+def test_the_study_is_found_by_name_in_a_fresh_process() -> None:
+    # A study registered on import but missing from the registry's entry points was
+    # "unknown" to `tetherswarm experiment inchworm` until something imported its module.
+    import subprocess
+    import sys
+
+    code = ("from tetherswarm.experiments.monte_carlo import get_study; "
+            "print(get_study('inchworm').name)")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=120, check=True)  # fmt: skip
+    assert out.stdout.strip() == "inchworm"

@@ -483,7 +483,7 @@ def _extras_inchworm(
     }
 
 
-register(
+INCHWORM = register(
     Study(
         name="inchworm",
         title="The anchor-based (inchworm) strategy beside open loop and the tether strategy",
