@@ -253,6 +253,55 @@ def local_topology(
     )
 
 
+def _linear_maps(
+    topo: LocalTopology,
+    sup: Superimposition,
+    src: FloatArray,
+    dst: FloatArray,
+    w: FloatArray,
+    offsets: FloatArray,
+    wh: FloatArray,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """First-order maps of the errors into the superimposed poses (see :func:`_propagate`).
+
+    Returns ``G (5, n_var)`` and ``Gu (m, 5, 3)``, the rows of ``γ = (δphi, δā, δb̄)`` in
+    the local-topology unknowns and in each preliminary pose, ``S (3, 3)`` and
+    ``T (m, 3, 5)``: member ``j``'s superimposed error is ``S δx_j + T_j γ``.
+    """
+    m = len(topo.X)
+    layout = topo.layout
+    phi = sup.phi
+    R = rot2(phi)
+    c, s = np.cos(phi), np.sin(phi)
+    ac = src - sup.abar
+    bc = dst - sup.bbar
+    # d phi / d a_i and d phi / d b_i (before the weight and the 1 / norm).
+    gA = c * np.column_stack([bc[:, 1], -bc[:, 0]]) - s * bc
+    gB = c * np.column_stack([-ac[:, 1], ac[:, 0]]) - s * ac
+    ch = wh * np.cos(phi - offsets) / sup.norm
+    G = np.zeros((5, layout.n_var))
+    cols_p = np.vstack([layout.pose_cols[:, :2], layout.point_cols])  # (m + k, 2)
+    ok = cols_p >= 0
+    np.add.at(G[0], cols_p[ok], ((w[:, None] * gA) / sup.norm)[ok])
+    np.add.at(G[1], cols_p[:, 0][ok[:, 0]], (w / sup.total)[ok[:, 0]])
+    np.add.at(G[2], cols_p[:, 1][ok[:, 1]], (w / sup.total)[ok[:, 1]])
+    ch_cols = layout.pose_cols[:, 2]
+    okh = ch_cols >= 0
+    np.add.at(G[0], ch_cols[okh], -ch[okh])
+    Gu = np.zeros((m, 5, 3))
+    Gu[:, 0, :2] = w[:m, None] * gB[:m] / sup.norm
+    Gu[:, 0, 2] = ch
+    Gu[:, 3, 0] = Gu[:, 4, 1] = w[:m] / sup.total
+    S = np.eye(3)
+    S[:2, :2] = R
+    T = np.zeros((m, 3, 5))
+    T[:, :2, 0] = (R @ _PERP @ ac[:m].T).T
+    T[:, 2, 0] = 1.0
+    T[:, :2, 1:3] = -R
+    T[:, :2, 3:5] = np.eye(2)
+    return G, Gu, S, T
+
+
 def _propagate(
     topo: LocalTopology,
     sup: Superimposition,
@@ -291,30 +340,8 @@ def _propagate(
     Cus : (m, 3, 3)
         ``E[δu_j δs_j^T]``, preliminary against superimposed errors.
     """
-    m = len(topo.X)
     layout = topo.layout
-    phi = sup.phi
-    R = rot2(phi)
-    c, s = np.cos(phi), np.sin(phi)
-    ac = src - sup.abar
-    bc = dst - sup.bbar
-    # d phi / d a_i and d phi / d b_i (before the weight and the 1 / norm).
-    gA = c * np.column_stack([bc[:, 1], -bc[:, 0]]) - s * bc
-    gB = c * np.column_stack([-ac[:, 1], ac[:, 0]]) - s * ac
-    ch = wh * np.cos(phi - offsets) / sup.norm
-    G = np.zeros((5, layout.n_var))
-    cols_p = np.vstack([layout.pose_cols[:, :2], layout.point_cols])  # (m + k, 2)
-    ok = cols_p >= 0
-    np.add.at(G[0], cols_p[ok], ((w[:, None] * gA) / sup.norm)[ok])
-    np.add.at(G[1], cols_p[:, 0][ok[:, 0]], (w / sup.total)[ok[:, 0]])
-    np.add.at(G[2], cols_p[:, 1][ok[:, 1]], (w / sup.total)[ok[:, 1]])
-    ch_cols = layout.pose_cols[:, 2]
-    okh = ch_cols >= 0
-    np.add.at(G[0], ch_cols[okh], -ch[okh])
-    Gu = np.zeros((m, 5, 3))
-    Gu[:, 0, :2] = w[:m, None] * gB[:m] / sup.norm
-    Gu[:, 0, 2] = ch
-    Gu[:, 3, 0] = Gu[:, 4, 1] = w[:m] / sup.total
+    G, Gu, S, T = _linear_maps(topo, sup, src, dst, w, offsets, wh)
     if layout.n_var:
         Y = np.asarray(factor_solve(topo.info, np.ascontiguousarray(G.T)))  # (n_var, 5)
         cov_g = G @ Y
@@ -326,13 +353,6 @@ def _propagate(
     # cov(δx_j, γ): rows of Y at the member's columns (the gauge is fixed: zero).
     pc = layout.pose_cols
     Cx_g = np.where((pc >= 0)[:, :, None], Y[np.where(pc >= 0, pc, 0)], 0.0)  # (m, 3, 5)
-    S = np.eye(3)
-    S[:2, :2] = R
-    T = np.zeros((m, 3, 5))
-    T[:, :2, 0] = (R @ _PERP @ ac[:m].T).T
-    T[:, 2, 0] = 1.0
-    T[:, :2, 1:3] = -R
-    T[:, :2, 3:5] = np.eye(2)
     cross = S @ Cx_g @ T.transpose(0, 2, 1)
     Ps = S @ topo.cov_X @ S.T + T @ cov_g @ T.transpose(0, 2, 1) + cross
     Ps = Ps + cross.transpose(0, 2, 1)
