@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 from tetherswarm.cli import main
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.errors import ScenarioError
+from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario import (
     FaultEvent,
@@ -562,6 +563,27 @@ def test_random_topologies_avoid_obstacles() -> None:
         setup = scenario.setup(rng=np.random.default_rng(seed))
         for c in setup.configurations:
             assert not region.contains_interior(c.p_GR).any()
+
+
+def test_controller_integrity_maps_onto_integrity_params(tmp_path: Path) -> None:
+    text = BASE + (
+        "controller:\n"
+        "  integrity: {alpha: 0.05, tests_per_run: 500, gate: 4, resolve: false,\n"
+        "              lost_bound: 80, recovery_steps: 2, goal_tolerance: 25}\n"
+    )
+    params = scenario_from_text(text).setup().controller.integrity
+    assert params == IntegrityParams(alpha=0.05, tests_per_run=500, gate=4.0, resolve=False,
+                                     lost_bound=80.0, recovery_steps=2, goal_tolerance=25.0)
+    assert scenario_from_text(BASE).setup().controller.integrity == IntegrityParams()
+    off = scenario_from_text(BASE + "controller: {integrity: {enabled: false}}\n")
+    assert off.setup().controller.integrity is None
+    path = write(tmp_path, BASE, "ok.yaml")
+    assert errors_of(path, ("controller.integrity.alpha=1",)) == (
+        "controller.integrity.alpha: must be < 1, got 1",
+    )
+    assert errors_of(path, ("controller.integrity.recovery_steps=-1",)) == (
+        "controller.integrity.recovery_steps: must be >= 0, got -1",
+    )
 
 
 # --------------------------------------------------------------------------------------------

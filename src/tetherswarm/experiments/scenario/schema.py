@@ -25,6 +25,7 @@ from pydantic_core import PydanticCustomError
 
 from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario.build import (
     FaultEvent,
@@ -45,6 +46,7 @@ _CONTROLLER = ControllerParams()
 _LOCALIZER = LocalizerParams()
 _PLANNER = PlannerParams()
 _INCHWORM = InchwormParams()
+_INTEGRITY = IntegrityParams()
 
 
 # --------------------------------------------------------------------------------------------
@@ -335,6 +337,33 @@ class InchwormSpec(_Spec):
         )  # fmt: skip
 
 
+class IntegritySpec(_Spec):
+    """``controller.integrity`` (:class:`~tetherswarm.estimation.integrity.IntegrityParams`).
+
+    The consistency test of every localization, its re-solve, and the tether strategy's
+    lost-member checks (docs/INTEGRITY.md); ``enabled: false`` turns all of it off.
+    """
+
+    enabled: Bool = True
+    alpha: Annotated[Finite, Field(gt=0.0, lt=1.0)] = _INTEGRITY.alpha
+    tests_per_run: Annotated[Int, Field(ge=1, le=10**12)] = _INTEGRITY.tests_per_run
+    gate: Annotated[Finite, Field(gt=0.0, le=1000.0)] = _INTEGRITY.gate
+    resolve: Bool = _INTEGRITY.resolve
+    lost_bound: Annotated[Finite, Field(gt=0.0)] = _INTEGRITY.lost_bound
+    recovery_steps: Annotated[Int, Field(ge=0, le=1000)] = _INTEGRITY.recovery_steps
+    goal_tolerance: Annotated[Finite, Field(gt=0.0)] = _INTEGRITY.goal_tolerance
+
+    def build(self) -> IntegrityParams | None:
+        """Build the :class:`IntegrityParams`, or None when not ``enabled``."""
+        if not self.enabled:
+            return None
+        return IntegrityParams(
+            alpha=self.alpha, tests_per_run=self.tests_per_run, gate=self.gate,
+            resolve=self.resolve, lost_bound=self.lost_bound,
+            recovery_steps=self.recovery_steps, goal_tolerance=self.goal_tolerance,
+        )  # fmt: skip
+
+
 class ControllerSpec(_Spec):
     """``controller`` (:class:`~tetherswarm.control.params.ControllerParams`)."""
 
@@ -350,6 +379,7 @@ class ControllerSpec(_Spec):
     prior_floor: Annotated[Finite, Field(ge=1e-3, le=1e4)] = _LOCALIZER.prior_floor
     max_iterations: Annotated[Int, Field(ge=1, le=10_000)] = _LOCALIZER.max_iterations
     inchworm: InchwormSpec = Field(default_factory=InchwormSpec)
+    integrity: IntegritySpec = Field(default_factory=IntegritySpec)
 
     def build(self) -> ControllerParams:
         """Build the :class:`ControllerParams` with its :class:`LocalizerParams`."""
@@ -366,6 +396,7 @@ class ControllerSpec(_Spec):
             localizer=localizer,
             sensor_feedback=self.sensor_feedback,
             max_sensor_corrections=self.max_sensor_corrections,
+            integrity=self.integrity.build(),
         )
 
 
