@@ -142,3 +142,32 @@ def test_version_prints_the_package_version(capsys) -> None:
 
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.strip() == f"tetherswarm {tetherswarm.__version__}"
+
+
+def test_read_result_gives_back_every_field_of_the_document(saved: Path, tmp_path: Path) -> None:
+    """Written, read and written again, result.json is the same, integrity fields included."""
+    import dataclasses
+
+    from tetherswarm.control.log import Event, RunLog
+    from tetherswarm.experiments.result_files import result_document, write_result
+
+    doc = json.loads((saved / "result.json").read_text())
+    loaded = read_result(saved / "result.json")
+    again = json.loads(json.dumps(result_document(loaded, doc["arrays"], doc["plan"])))
+    assert {k: v for k, v in again.items() if k != "timings"} == {
+        k: v for k, v in doc.items() if k != "timings"
+    }
+    assert len(loaded.configurations[0].bound95) == doc["n_robots"]
+    assert loaded.scoring["coverage"] == doc["integrity"]["coverage"]
+    # A run that ended with an unresolved event and an abandoned robot reads back as such.
+    lost = Event("member_lost", 1, "correction", (2,), "R2: no reading reaches it",
+                 recovered=False)  # fmt: skip
+    log = RunLog("tether", events=[lost], abandoned=[2])
+    bad = dataclasses.replace(loaded, events=(lost,), log=log,
+                              scoring={**loaded.scoring, "silent_failures": 3})  # fmt: skip
+    write_result(bad, tmp_path / "bad.json")
+    back = read_result(tmp_path / "bad.json")
+    assert back.unresolved == [lost] and back.log.abandoned == [2]
+    d = back.to_dict()["integrity"]
+    assert d["clean"] is False and d["abandoned"] == ["R2"] and d["silent_failures"] == 3
+    assert d["unresolved"] == [lost.to_dict()]

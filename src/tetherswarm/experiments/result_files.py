@@ -37,6 +37,10 @@ from tetherswarm.planning.serialize import (
 #: inline, no world).
 FORMAT = "tetherswarm.result/2"
 
+#: Keys of a run's ``integrity`` section that :meth:`RunResult.to_dict` derives from the
+#: events and the log (the others are its ``scoring``).
+_RUN_INTEGRITY = frozenset({"clean", "unresolved", "abandoned"})
+
 #: Per-configuration arrays moved from ``result.json`` into the ``.npz`` sidecar.
 ARRAYS = ("p_GR_des", "p_GR_true", "p_GR_est", "p_GS_true")
 
@@ -103,8 +107,11 @@ def write_result(result: RunResult, path: str | os.PathLike[str]) -> list[Path]:
 def read_result(path: str | os.PathLike[str]) -> RunResult:
     """Read a ``result.json`` written by :func:`write_result`, with its sidecars.
 
-    The controller's log and the re-plans are not part of the files: the result's ``log`` is
-    empty and ``replans`` is ``()``.
+    The controller's log and the re-plans are not part of the files: the result's ``log``
+    holds only the events and the abandoned robots (so :attr:`RunResult.unresolved` and the
+    run's ``integrity`` section are as written), and ``replans`` is ``()``. The integrity
+    summary per configuration (``bound95``, ``integrity``, ``contacts``) and per run
+    (``scoring``, ``contacts``) are read back.
 
     Raises
     ------
@@ -151,6 +158,10 @@ def read_result(path: str | os.PathLike[str]) -> RunResult:
             sensor_corrections=int(c["sensor_corrections"]),
             guarded_drops=int(c["guarded_drops"]),
             **{key: arrays[key][k] for key in ARRAYS},
+            bound95=np.asarray(c.get("bound95", []), dtype=float),
+            integrity=dict(c.get("integrity") or {}),
+            contacts_known=int(c.get("contacts", {}).get("known", 0)),
+            contacts_unknown=int(c.get("contacts", {}).get("unknown", 0)),
         )
         for k, c in enumerate(d["configurations"])
     )
@@ -174,6 +185,14 @@ def read_result(path: str | os.PathLike[str]) -> RunResult:
             arrays["estimates_stage"], arrays["estimates_X_GR"], strict=True,
         )
     ]
+    roster = Roster(int(d["n_robots"]), int(d["n_sensors"]))
+    events = tuple(Event(**{**e, "members": tuple(e["members"])}) for e in d["events"])
+    integrity = dict(d.get("integrity") or {})
+    log = RunLog(d["strategy"])
+    log.events = list(events)  # the run's integrity events, resolved or not
+    names = {roster.name(m): m for m in range(roster.n_members)}
+    log.abandoned = [names[a] for a in integrity.get("abandoned", []) if a in names]
+    contacts = d.get("contacts", {})
     return RunResult(
         scenario=d["scenario"],
         strategy=d["strategy"],
@@ -183,16 +202,17 @@ def read_result(path: str | os.PathLike[str]) -> RunResult:
         p_m=float("nan") if d["p_m"] is None else float(d["p_m"]),
         configurations=configurations,
         sensors_used=int(d["sensors_used"]),
-        events=tuple(
-            Event(**{**e, "members": tuple(e["members"])}) for e in d["events"]
-        ),
+        events=events,
         faults=tuple((f["configuration"], f["member"], f["kind"]) for f in d["faults"]),
         timings=d["timings"],
         plan=plan,
-        log=RunLog(d["strategy"]),
+        log=log,
         world=world_from_dict(d["world"]),
-        roster=Roster(int(d["n_robots"]), int(d["n_sensors"])),
+        roster=roster,
         frames=frames,
         aborted=d["aborted"],
         estimates=estimates,
+        scoring={k: v for k, v in integrity.items() if k not in _RUN_INTEGRITY},
+        contacts_known=int(contacts.get("known", 0)),
+        contacts_unknown=int(contacts.get("unknown", 0)),
     )
