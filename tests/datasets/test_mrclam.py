@@ -35,6 +35,7 @@ from tetherswarm.estimation.recorded import (
     solve_block_tridiagonal,
 )
 from tetherswarm.experiments.mrclam import (
+    _calibrate_readings,
     calibrate,
     for_smoother,
     inputs_from_log,
@@ -231,6 +232,19 @@ def test_calibration_recovers_the_synthetic_sensor(estimated) -> None:
     assert abs(noise.odometry_delay) <= 0.02 and abs(noise.reading_delay) <= 0.02
     # Uniform-range outliers and misread subjects: a few percent flagged, not a quarter.
     assert 0.005 <= report["reading_outlier_fraction"] <= 0.1
+
+
+def test_calibration_finds_a_bearing_dependent_range_scale() -> None:
+    # The real cameras' range is about 3 % long at the image centre and 9 % short at its
+    # edges; a synthetic log with such a lens term (c2 = -0.4 per rad^2) has it recovered,
+    # and a log without it gets none.
+    for c2 in (0.0, -0.4):
+        log = synthesize_log(dataclasses.replace(PARAMS, duration=60.0, range_scale_bearing=c2),
+                             rng=np.random.default_rng(11))
+        fields = _calibrate_readings(log, log.t_start + 60.0)["fields"]
+        _, got_c2, _ = fields["range_scale_bearing"]
+        assert got_c2 == pytest.approx(c2, abs=0.1)
+        assert abs(fields["range_scale"]) < 0.02
 
 
 def test_smoother_beats_filter_beats_dead_reckoning_with_honest_bounds(estimated) -> None:

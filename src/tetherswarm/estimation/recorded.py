@@ -71,8 +71,14 @@ class RecordedNoise:
     robot_range_sigma0, robot_range_sigma_slope : float
         The same for readings of robots (their barcode is not at their tracked centre).
     range_scale, range_offset : float
-        Calibrated range ``(1 + range_scale + subject_range_scale[s]) * range +
+        Calibrated range ``(1 + range_scale + subject_range_scale[s] + c(b)) * range +
         range_offset`` [mm].
+    range_scale_bearing : tuple of float
+        ``c(b) = c1 b + c2 b^2 + c4 b^4`` of the reading's *measured* bearing ``b`` [rad]:
+        the camera's range error depends on where the barcode is in the image (lens
+        distortion; on MRCLAM about +3 % at the centre, -9 % at the edges).
+    bearing_distortion : tuple of float
+        ``d(b) = d1 b + d3 b^3`` added to the predicted bearing [rad], the same for bearing.
     bearing_sigma, robot_bearing_sigma : float
         [rad], of landmark and of robot readings.
     bearing_bias : tuple of float
@@ -119,6 +125,8 @@ class RecordedNoise:
     range_sigma_slope: float = 0.03
     range_scale: float = 0.0
     range_offset: float = 0.0
+    range_scale_bearing: tuple[float, ...] = (0.0, 0.0, 0.0)
+    bearing_distortion: tuple[float, ...] = (0.0, 0.0)
     robot_range_sigma0: float = 30.0
     robot_range_sigma_slope: float = 0.03
     bearing_sigma: float = 0.02
@@ -489,9 +497,14 @@ def _reading_terms(
     u = d / r[:, None]
     nvec = np.stack([-d[:, 1], d[:, 0]], -1) / (r**2)[:, None]
     subject = ep.subject[sel]
-    scale = 1.0 + noise.range_scale + np.asarray(noise.subject_range_scale)[subject - 1]
+    zb = z[:, 1]
+    c1, c2, c4 = noise.range_scale_bearing
+    d1, d3 = noise.bearing_distortion
+    scale = (1.0 + noise.range_scale + np.asarray(noise.subject_range_scale)[subject - 1]
+             + c1 * zb + c2 * zb**2 + c4 * zb**4)
     bias = (np.asarray(noise.bearing_bias, dtype=float)[i]
-            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1])
+            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1]
+            + d1 * zb + d3 * zb**3)
     pred_r = scale * r + noise.range_offset
     pred_b = np.arctan2(d[:, 1], d[:, 0]) - th_o + bias
     sig = np.stack(noise.reading_sigmas(r, subject, robot), -1)

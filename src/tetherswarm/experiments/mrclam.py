@@ -317,7 +317,8 @@ def _reading_residuals(log: MrclamLog, t_lo: float, t_hi: float) -> dict[str, Fl
     """Residuals of the readings in ``[t_lo, t_hi)`` against the truth at their instants."""
     R = len(log.robots)
     lm_index = {int(s): j for j, s in enumerate(log.landmark_ids)}
-    cols: dict[str, list[FloatArray]] = {k: [] for k in ("obs", "subj", "r", "er", "eb", "w")}
+    cols: dict[str, list[FloatArray]] = {
+        k: [] for k in ("obs", "subj", "r", "er", "eb", "w", "zb")}
     for i, rl in enumerate(log.robots):
         m = rl.measurements
         m = m[(m[:, 0] >= t_lo) & (m[:, 0] < t_hi) & (m[:, 1] >= 1) & (m[:, 1] != i + 1)]
@@ -338,7 +339,8 @@ def _reading_residuals(log: MrclamLog, t_lo: float, t_hi: float) -> dict[str, Fl
         w = np.interp(m[:, 0], (g[1:, 0] + g[:-1, 0]) / 2, np.diff(th) / np.diff(g[:, 0]))
         fin = np.isfinite(rt) & np.isfinite(bt)
         for k, v in (("obs", np.full(len(m), i)), ("subj", subj), ("r", rt),
-                     ("er", m[:, 2] - rt), ("eb", wrap_angle(m[:, 3] - bt)), ("w", w)):
+                     ("er", m[:, 2] - rt), ("eb", wrap_angle(m[:, 3] - bt)), ("w", w),
+                     ("zb", m[:, 3])):
             cols[k].append(np.asarray(v, dtype=float)[fin])
     if not cols["r"]:
         raise TetherswarmError("calibration: no readings in the calibration slice")
@@ -370,7 +372,7 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
     n_subj = R + len(log.landmark_ids)
     obs = res["obs"].astype(int)
     subj = res["subj"].astype(int)
-    rt, er, eb, w = res["r"], res["er"], res["eb"], res["w"]
+    rt, er, eb, w, zb = res["r"], res["er"], res["eb"], res["w"], res["zb"]
     robot = subj <= R
     n = len(rt)
     inl = (np.abs(eb - np.median(eb)) < 5 * _robust_sigma(eb)) & (
@@ -380,21 +382,30 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
     sbear = {True: _robust_sigma(eb[robot]) if robot.any() else 0.01,
              False: _robust_sigma(eb[~robot]) if (~robot).any() else 0.01}
     prior_g, prior_a = 0.01, 0.02
-    Ab = np.zeros((n, R + n_subj + 1))
+    # Columns: bearing = observer biases | subject offsets | delay | distortion (b, b^3);
+    # range = subject scales | scale | offset | bearing-dependent scale (b, b^2, b^4) * r,
+    # b the reading's measured bearing (what the estimator has at run time).
+    nb = R + n_subj
+    Ab = np.zeros((n, nb + 3))
     Ab[np.arange(n), obs] = 1.0
     Ab[np.arange(n), R + subj - 1] = 1.0
-    Ab[:, -1] = w
-    Ar = np.zeros((n, n_subj + 2))
+    Ab[:, nb] = w
+    Ab[:, nb + 1] = zb
+    Ab[:, nb + 2] = zb**3
+    Ar = np.zeros((n, n_subj + 5))
     Ar[np.arange(n), subj - 1] = rt
-    Ar[:, -2] = rt
-    Ar[:, -1] = 1.0
+    Ar[:, n_subj] = rt
+    Ar[:, n_subj + 1] = 1.0
+    Ar[:, n_subj + 2] = rt * zb
+    Ar[:, n_subj + 3] = rt * zb**2
+    Ar[:, n_subj + 4] = rt * zb**4
     for _ in range(5):
         sig_b = np.where(robot, sbear[True], sbear[False])
         sig_r = np.where(robot, sr[True][0] + sr[True][1] * rt, sr[False][0] + sr[False][1] * rt)
         # The observer's bias needs no prior; one subject term is fixed by the prior alone.
-        pb = np.concatenate([np.full(R, 0.1), np.full(n_subj, prior_g), [np.inf]])
+        pb = np.concatenate([np.full(R, 0.1), np.full(n_subj, prior_g), [np.inf] * 3])
         cb, vb = _ridge(Ab[inl], eb[inl], 1.0 / sig_b[inl] ** 2, pb)
-        pr = np.concatenate([np.full(n_subj, prior_a), [np.inf, np.inf]])
+        pr = np.concatenate([np.full(n_subj, prior_a), [np.inf] * 5])
         cr, vr = _ridge(Ar[inl], er[inl], 1.0 / sig_r[inl] ** 2, pr)
         seen = np.bincount(subj[inl] - 1, minlength=n_subj) >= 10
         g, a = cb[R:R + n_subj], cr[:n_subj]
@@ -423,14 +434,16 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
     fields = {
         "range_sigma0": sr[False][0], "range_sigma_slope": sr[False][1],
         "robot_range_sigma0": sr[True][0], "robot_range_sigma_slope": sr[True][1],
-        "range_scale": float(cr[-2]), "range_offset": float(cr[-1]),
+        "range_scale": float(cr[n_subj]), "range_offset": float(cr[n_subj + 1]),
+        "range_scale_bearing": tuple(float(v) for v in cr[n_subj + 2:]),
+        "bearing_distortion": tuple(float(v) for v in cb[nb + 1:]),
         "bearing_sigma": float(sbear[False]), "robot_bearing_sigma": float(sbear[True]),
         "bearing_bias": tuple(float(v) for v in cb[:R]),
         "subject_range_scale": tuple(float(v) for v in cr[:n_subj]),
         "subject_bearing_bias": tuple(float(v) for v in cb[R:R + n_subj]),
         "subject_scale_sigma": tuple(float(np.sqrt(v)) for v in vr[:n_subj]),
         "subject_bearing_sigma": tuple(float(np.sqrt(v)) for v in vb[R:R + n_subj]),
-        "reading_delay": float(cb[-1]),
+        "reading_delay": float(cb[nb]),
     }
     return {
         "fields": fields,
