@@ -234,17 +234,22 @@ def test_calibration_recovers_the_synthetic_sensor(estimated) -> None:
     assert 0.005 <= report["reading_outlier_fraction"] <= 0.1
 
 
-def test_calibration_finds_a_bearing_dependent_range_scale() -> None:
+def test_calibration_finds_bearing_and_observer_dependent_range_scales() -> None:
     # The real cameras' range is about 3 % long at the image centre and 9 % short at its
-    # edges; a synthetic log with such a lens term (c2 = -0.4 per rad^2) has it recovered,
-    # and a log without it gets none.
-    for c2 in (0.0, -0.4):
-        log = synthesize_log(dataclasses.replace(PARAMS, duration=60.0, range_scale_bearing=c2),
+    # edges, and each robot's camera has its own scale; a synthetic log with such terms
+    # (c2 = -0.4 per rad^2; observers 1 and 3 at +2 %, -2 %) has them recovered, and a log
+    # without them gets none.
+    for c2, obs in ((0.0, (0.0,) * 5), (-0.4, (0.02, 0.0, -0.02, 0.0, 0.0))):
+        log = synthesize_log(dataclasses.replace(PARAMS, duration=60.0, range_scale_bearing=c2,
+                                                 observer_range_scale=obs),
                              rng=np.random.default_rng(11))
         fields = _calibrate_readings(log, log.t_start + 60.0)["fields"]
         _, got_c2, _ = fields["range_scale_bearing"]
         assert got_c2 == pytest.approx(c2, abs=0.1)
         assert abs(fields["range_scale"]) < 0.02
+        # Up to a common part (the global scale absorbs the observers' mean).
+        got = np.array(fields["observer_range_scale"])
+        np.testing.assert_allclose(got - got.mean(), np.array(obs) - np.mean(obs), atol=0.007)
 
 
 def test_smoother_beats_filter_beats_dead_reckoning_with_honest_bounds(estimated) -> None:

@@ -314,7 +314,7 @@ class SyntheticParams:
     range_sigma_slope * r`` [mm], bearing sigma ``bearing_sigma`` [rad] plus a per-robot
     bias ``bearing_bias``; the range is stretched by ``1 + c2 b^2`` with ``c2 =
     range_scale_bearing`` and ``b`` the true bearing (the lens effect of the real
-    cameras); ``outlier_fraction`` of the readings get a uniform range; a
+    cameras) and by ``1 + observer_range_scale[i]`` for observer ``i``; ``outlier_fraction`` of the readings get a uniform range; a
     ``misread_fraction`` of barcodes are replaced by a random barcode (a subject's or none).
     Lengths in mm, times in s.
     """
@@ -337,6 +337,7 @@ class SyntheticParams:
     bearing_sigma: float = 0.01
     bearing_bias: tuple[float, ...] = (0.0, 0.01, -0.01, 0.0, 0.005)
     range_scale_bearing: float = 0.0
+    observer_range_scale: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     outlier_fraction: float = 0.02
     misread_fraction: float = 0.01
 
@@ -426,7 +427,7 @@ def synthesize_log(params: SyntheticParams | None = None, *, rng: np.random.Gene
         kk, jj = np.nonzero((r < p.max_range) & (np.abs(be) < p.fov) & (r > 200.0))
         r_, b_ = r[kk, jj], be[kk, jj]
         m = len(kk)
-        rm = (r_ * (1.0 + p.range_scale_bearing * b_**2)
+        rm = (r_ * (1.0 + p.range_scale_bearing * b_**2 + p.observer_range_scale[i])
               + rng.normal(0.0, 1.0, m) * (p.range_sigma0 + p.range_sigma_slope * r_))
         bm = b_ + p.bearing_bias[i] + rng.normal(0.0, p.bearing_sigma, m)
         outlier = rng.random(m) < p.outlier_fraction

@@ -71,8 +71,10 @@ class RecordedNoise:
     robot_range_sigma0, robot_range_sigma_slope : float
         The same for readings of robots (their barcode is not at their tracked centre).
     range_scale, range_offset : float
-        Calibrated range ``(1 + range_scale + subject_range_scale[s] + c(b)) * range +
-        range_offset`` [mm].
+        Calibrated range ``(1 + range_scale + observer_range_scale[i] +
+        subject_range_scale[s] + c(b)) * range + range_offset`` [mm], ``i`` the observer.
+    observer_range_scale : tuple of float
+        Per observing robot: its camera's range scale.
     range_scale_bearing : tuple of float
         ``c(b) = c1 b + c2 b^2 + c4 b^4`` of the reading's *measured* bearing ``b`` [rad]:
         the camera's range error depends on where the barcode is in the image (lens
@@ -132,6 +134,7 @@ class RecordedNoise:
     bearing_sigma: float = 0.02
     robot_bearing_sigma: float = 0.02
     bearing_bias: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    observer_range_scale: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     subject_range_scale: tuple[float, ...] = (0.0,) * 20
     subject_bearing_bias: tuple[float, ...] = (0.0,) * 20
     subject_scale_sigma: tuple[float, ...] = (0.0,) * 20
@@ -500,7 +503,8 @@ def _reading_terms(
     zb = z[:, 1]
     c1, c2, c4 = noise.range_scale_bearing
     d1, d3 = noise.bearing_distortion
-    scale = (1.0 + noise.range_scale + np.asarray(noise.subject_range_scale)[subject - 1]
+    scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[i]
+             + np.asarray(noise.subject_range_scale)[subject - 1]
              + c1 * zb + c2 * zb**2 + c4 * zb**4)
     bias = (np.asarray(noise.bearing_bias, dtype=float)[i]
             + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1]

@@ -383,7 +383,8 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
              False: _robust_sigma(eb[~robot]) if (~robot).any() else 0.01}
     prior_g, prior_a = 0.01, 0.02
     # Columns: bearing = observer biases | subject offsets | delay | distortion (b, b^3);
-    # range = subject scales | scale | offset | bearing-dependent scale (b, b^2, b^4) * r,
+    # range = subject scales | scale | offset | bearing-dependent scale (b, b^2, b^4) * r
+    # | observer scales,
     # b the reading's measured bearing (what the estimator has at run time).
     nb = R + n_subj
     Ab = np.zeros((n, nb + 3))
@@ -392,20 +393,21 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
     Ab[:, nb] = w
     Ab[:, nb + 1] = zb
     Ab[:, nb + 2] = zb**3
-    Ar = np.zeros((n, n_subj + 5))
+    Ar = np.zeros((n, n_subj + 5 + R))
     Ar[np.arange(n), subj - 1] = rt
     Ar[:, n_subj] = rt
     Ar[:, n_subj + 1] = 1.0
     Ar[:, n_subj + 2] = rt * zb
     Ar[:, n_subj + 3] = rt * zb**2
     Ar[:, n_subj + 4] = rt * zb**4
+    Ar[np.arange(n), n_subj + 5 + obs] = rt
     for _ in range(5):
         sig_b = np.where(robot, sbear[True], sbear[False])
         sig_r = np.where(robot, sr[True][0] + sr[True][1] * rt, sr[False][0] + sr[False][1] * rt)
         # The observer's bias needs no prior; one subject term is fixed by the prior alone.
         pb = np.concatenate([np.full(R, 0.1), np.full(n_subj, prior_g), [np.inf] * 3])
         cb, vb = _ridge(Ab[inl], eb[inl], 1.0 / sig_b[inl] ** 2, pb)
-        pr = np.concatenate([np.full(n_subj, prior_a), [np.inf] * 5])
+        pr = np.concatenate([np.full(n_subj, prior_a), [np.inf] * 5, np.full(R, 0.05)])
         cr, vr = _ridge(Ar[inl], er[inl], 1.0 / sig_r[inl] ** 2, pr)
         seen = np.bincount(subj[inl] - 1, minlength=n_subj) >= 10
         g, a = cb[R:R + n_subj], cr[:n_subj]
@@ -435,7 +437,8 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
         "range_sigma0": sr[False][0], "range_sigma_slope": sr[False][1],
         "robot_range_sigma0": sr[True][0], "robot_range_sigma_slope": sr[True][1],
         "range_scale": float(cr[n_subj]), "range_offset": float(cr[n_subj + 1]),
-        "range_scale_bearing": tuple(float(v) for v in cr[n_subj + 2:]),
+        "range_scale_bearing": tuple(float(v) for v in cr[n_subj + 2:n_subj + 5]),
+        "observer_range_scale": tuple(float(v) for v in cr[n_subj + 5:]),
         "bearing_distortion": tuple(float(v) for v in cb[nb + 1:]),
         "bearing_sigma": float(sbear[False]), "robot_bearing_sigma": float(sbear[True]),
         "bearing_bias": tuple(float(v) for v in cb[:R]),
