@@ -250,6 +250,9 @@ def test_calibration_finds_bearing_and_observer_dependent_range_scales() -> None
         # Up to a common part (the global scale absorbs the observers' mean).
         got = np.array(fields["observer_range_scale"])
         np.testing.assert_allclose(got - got.mean(), np.array(obs) - np.mean(obs), atol=0.007)
+        # The synthetic cameras share one noise model: every robot's sigma factor near 1.
+        assert np.all(np.abs(np.log(fields["observer_range_sigma"])) < 0.2)
+        assert np.all(np.abs(np.log(fields["observer_bearing_sigma"])) < 0.2)
 
 
 def test_smoother_beats_filter_beats_dead_reckoning_with_honest_bounds(estimated) -> None:

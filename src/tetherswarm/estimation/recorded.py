@@ -83,6 +83,9 @@ class RecordedNoise:
         ``d(b) = d1 b + d3 b^3`` added to the predicted bearing [rad], the same for bearing.
     bearing_sigma, robot_bearing_sigma : float
         [rad], of landmark and of robot readings.
+    observer_range_sigma, observer_bearing_sigma : tuple of float
+        Per observing robot: factors on its readings' range and bearing sigmas (each robot's
+        camera has its own noise).
     bearing_bias : tuple of float
         Per observing robot, added to the true bearing [rad].
     subject_range_scale, subject_bearing_bias : tuple of float
@@ -134,6 +137,8 @@ class RecordedNoise:
     bearing_sigma: float = 0.02
     robot_bearing_sigma: float = 0.02
     bearing_bias: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    observer_range_sigma: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    observer_bearing_sigma: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
     observer_range_scale: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     subject_range_scale: tuple[float, ...] = (0.0,) * 20
     subject_bearing_bias: tuple[float, ...] = (0.0,) * 20
@@ -148,9 +153,14 @@ class RecordedNoise:
     prior_sigma_heading: float = 0.01
 
     def reading_sigmas(
-        self, r: FloatArray, subject: IntArray, robot: NDArray[np.bool_]
+        self, r: FloatArray, subject: IntArray, robot: NDArray[np.bool_],
+        observer: IntArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Range [mm] and bearing [rad] standard deviations of readings at range ``r``."""
+        """Range [mm] and bearing [rad] standard deviations of readings at range ``r``.
+
+        ``observer``: each reading's observing robot (index), for its camera's factors
+        (None: factors 1).
+        """
         r = np.asarray(r, dtype=float)
         base = np.where(robot, self.robot_range_sigma0 + self.robot_range_sigma_slope * r,
                         self.range_sigma0 + self.range_sigma_slope * r)
@@ -158,7 +168,11 @@ class RecordedNoise:
         bb = np.where(robot, self.robot_bearing_sigma, self.bearing_sigma)
         bs = np.asarray(self.subject_bearing_sigma, dtype=float)[subject - 1]
         k = self.reading_inflation
-        return k * np.sqrt(base**2 + sc**2), k * np.sqrt(bb**2 + bs**2)
+        fr = fb = 1.0
+        if observer is not None:
+            fr = np.asarray(self.observer_range_sigma, dtype=float)[observer]
+            fb = np.asarray(self.observer_bearing_sigma, dtype=float)[observer]
+        return k * fr * np.sqrt(base**2 + sc**2), k * fb * np.sqrt(bb**2 + bs**2)
 
 
 @dataclass(frozen=True)
@@ -511,7 +525,7 @@ def _reading_terms(
             + d1 * zb + d3 * zb**3)
     pred_r = scale * r + noise.range_offset
     pred_b = np.arctan2(d[:, 1], d[:, 0]) - th_o + bias
-    sig = np.stack(noise.reading_sigmas(r, subject, robot), -1)
+    sig = np.stack(noise.reading_sigmas(r, subject, robot, i), -1)
     res = np.stack([z[:, 0] - pred_r, wrap_angle(z[:, 1] - pred_b)], -1)
     # d(d)/d(observer): -I on position, -J R(theta) d_obs on heading; J ro = (-ro_y, ro_x).
     dd_th_o = -np.stack([-ro[:, 1], ro[:, 0]], -1)

@@ -433,7 +433,17 @@ def _calibrate_readings(log: MrclamLog, t_cal: float) -> dict[str, Any]:
         sig_b = np.where(robot, sbear[True], sbear[False])
         sig_r = np.where(robot, sr[True][0] + sr[True][1] * rt, sr[False][0] + sr[False][1] * rt)
         inl = (eb_c / sig_b) ** 2 + (er_c / sig_r) ** 2 <= 13.8
+    # Each robot's camera: the factor on the pooled sigmas that its inliers' normalised
+    # residuals call for (root mean square; 1 for a robot with fewer than 30 inliers).
+    f_r, f_b = np.ones(R), np.ones(R)
+    for i in range(R):
+        sel = inl & (obs == i)
+        if sel.sum() >= 30:
+            f_r[i] = float(np.sqrt(np.mean((er_c[sel] / sig_r[sel]) ** 2)))
+            f_b[i] = float(np.sqrt(np.mean((eb_c[sel] / sig_b[sel]) ** 2)))
     fields = {
+        "observer_range_sigma": tuple(float(v) for v in f_r),
+        "observer_bearing_sigma": tuple(float(v) for v in f_b),
         "range_sigma0": sr[False][0], "range_sigma_slope": sr[False][1],
         "robot_range_sigma0": sr[True][0], "robot_range_sigma_slope": sr[True][1],
         "range_scale": float(cr[n_subj]), "range_offset": float(cr[n_subj + 1]),
