@@ -92,3 +92,17 @@ def test_lm_steps_beyond_the_band_budget_reach_the_same_optimum(monkeypatch):
     assert np.allclose(a.X_GM, b.X_GM, rtol=0, atol=1e-6)
     assert np.allclose(a.cov, b.cov, rtol=1e-6, atol=1e-12)
     assert abs(a.cost - b.cost) <= 1e-9 * a.cost
+
+
+def test_permuted_pattern_by_gather_equals_fancy_indexing():
+    rng = np.random.default_rng(5)
+    H = sp.csc_matrix(geometric_information(80, rng=rng))
+    sym = Symbolic.analyse(H, np.arange(H.shape[0]).reshape(-1, 3))
+    for scale in (1.0, 3.0):  # the second call gathers from the cached pattern
+        A = H * scale
+        got = sym.permuted(A)
+        want = sp.csc_matrix(A[sym.perm][:, sym.perm])
+        want.sort_indices()
+        assert np.array_equal(got.indptr, want.indptr)
+        assert np.array_equal(got.indices, want.indices)
+        assert np.array_equal(got.data, want.data)

@@ -140,6 +140,9 @@ class _Supernodal:
     def __init__(self, groups: IntArray) -> None:
         self.groups = groups
         self.symbolic: Symbolic | None = None
+        #: Whether the band of this pattern is known to exceed the budget (then the LM
+        #: steps skip building it again).
+        self.band_too_wide = False
 
     def solve(self, H: sp.csc_matrix, g: FloatArray, shift: FloatArray) -> FloatArray:
         if self.symbolic is None or self.symbolic.n != H.shape[0]:
@@ -343,9 +346,11 @@ def solve(
         dH = np.maximum(dH, 1e-12 * max(float(dH.max()), 1.0))
         band = None
         red = _Reduced(H, g, layout, motion) if motion is not None and private else None
-        if not dense and red is None:
+        if not dense and red is None and not (chol is not None and chol.band_too_wide):
             band = BandSystem(H, perm)
             perm = band.perm  # the pattern is the same at every iteration
+            if chol is not None:
+                chol.band_too_wide = not band.ok
         accepted = False
         for _ in range(12):
             if red is not None:
@@ -354,8 +359,11 @@ def solve(
                 if isinstance(Hr, np.ndarray):
                     dk = -factor_solve(Hr + np.diag(shift), gr)
                 else:
-                    band = BandSystem(Hr, perm)
-                    perm = band.perm
+                    if chol is None or not chol.band_too_wide:
+                        band = BandSystem(Hr, perm)
+                        perm = band.perm
+                        if chol is not None:
+                            chol.band_too_wide = not band.ok
                     dk = -_sparse_step(Hr, gr, shift, band, chol)
                 delta = red.back(dk, Ci)
             elif dense:

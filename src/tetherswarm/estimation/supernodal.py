@@ -23,7 +23,7 @@ ancestors, so only the entries of ``H^-1`` on the factor's structure are ever fo
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -105,6 +105,8 @@ class Symbolic:
     start: IntArray
     below: list[IntArray]
     children: list[list[int]]
+    #: The last pattern permuted (:meth:`permuted`): its indptr, indices, and the gather.
+    _cache: list[IntArray] = field(default_factory=list, repr=False)
 
     @staticmethod
     def analyse(H: sp.spmatrix, groups: ArrayLike | None = None) -> Symbolic:
@@ -149,6 +151,22 @@ class Symbolic:
                 children[int(owner[b[0]])].append(s)
         return Symbolic(n, perm, iperm, start_a, below, children)
 
+    def permuted(self, H: sp.spmatrix) -> sp.csc_matrix:
+        """``H[perm][:, perm]`` as sorted CSC; for the pattern seen last, by one gather."""
+        Hc = sp.csc_matrix(H)
+        cache = self._cache
+        if cache and np.array_equal(cache[0], Hc.indptr) and np.array_equal(cache[1], Hc.indices):
+            _, _, gather, indptr, indices = cache
+        else:
+            tag = sp.csc_matrix((np.arange(1.0, Hc.nnz + 1.0), Hc.indices, Hc.indptr),
+                                shape=Hc.shape)  # fmt: skip
+            tp = sp.csc_matrix(tag[self.perm][:, self.perm])
+            tp.sort_indices()
+            gather = tp.data.astype(np.int64) - 1  # (1-based: no entry is an explicit zero)
+            indptr, indices = tp.indptr.copy(), tp.indices.copy()
+            cache[:] = [Hc.indptr.copy(), Hc.indices.copy(), gather, indptr, indices]
+        return sp.csc_matrix((Hc.data[gather], indices, indptr), shape=Hc.shape)
+
     @property
     def n_supernodes(self) -> int:
         """Number of supernodes (dense fronts)."""
@@ -170,8 +188,7 @@ class Factor:
     def __init__(self, H: sp.spmatrix, symbolic: Symbolic, shift: FloatArray | None = None) -> None:
         sym = symbolic
         self.sym = sym
-        Hp = sp.csc_matrix(sp.csc_matrix(H)[sym.perm][:, sym.perm])
-        Hp.sort_indices()
+        Hp = sym.permuted(H)
         diag_shift = None if shift is None else np.asarray(shift, dtype=float)[sym.perm]
         pos = np.zeros(sym.n, dtype=np.int64)
         self.L: list[FloatArray] = []
