@@ -71,10 +71,21 @@ class RecordedNoise:
     robot_range_sigma0, robot_range_sigma_slope : float
         The same for readings of robots (their barcode is not at their tracked centre).
     range_scale, range_offset : float
-        Calibrated range ``(1 + range_scale + subject_range_scale[s]) * range +
-        range_offset`` [mm].
+        Calibrated range ``(1 + range_scale + observer_range_scale[i] +
+        subject_range_scale[s] + c(b)) * range + range_offset`` [mm], ``i`` the observer.
+    observer_range_scale : tuple of float
+        Per observing robot: its camera's range scale.
+    range_scale_bearing : tuple of float
+        ``c(b) = c1 b + c2 b^2 + c4 b^4`` of the reading's *measured* bearing ``b`` [rad]:
+        the camera's range error depends on where the barcode is in the image (lens
+        distortion; on MRCLAM about +3 % at the centre, -9 % at the edges).
+    bearing_distortion : tuple of float
+        ``d(b) = d1 b + d3 b^3`` added to the predicted bearing [rad], the same for bearing.
     bearing_sigma, robot_bearing_sigma : float
         [rad], of landmark and of robot readings.
+    observer_range_sigma, observer_bearing_sigma : tuple of float
+        Per observing robot: factors on its readings' range and bearing sigmas (each robot's
+        camera has its own noise).
     bearing_bias : tuple of float
         Per observing robot, added to the true bearing [rad].
     subject_range_scale, subject_bearing_bias : tuple of float
@@ -119,11 +130,16 @@ class RecordedNoise:
     range_sigma_slope: float = 0.03
     range_scale: float = 0.0
     range_offset: float = 0.0
+    range_scale_bearing: tuple[float, ...] = (0.0, 0.0, 0.0)
+    bearing_distortion: tuple[float, ...] = (0.0, 0.0)
     robot_range_sigma0: float = 30.0
     robot_range_sigma_slope: float = 0.03
     bearing_sigma: float = 0.02
     robot_bearing_sigma: float = 0.02
     bearing_bias: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    observer_range_sigma: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    observer_bearing_sigma: tuple[float, ...] = (1.0, 1.0, 1.0, 1.0, 1.0)
+    observer_range_scale: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
     subject_range_scale: tuple[float, ...] = (0.0,) * 20
     subject_bearing_bias: tuple[float, ...] = (0.0,) * 20
     subject_scale_sigma: tuple[float, ...] = (0.0,) * 20
@@ -137,9 +153,14 @@ class RecordedNoise:
     prior_sigma_heading: float = 0.01
 
     def reading_sigmas(
-        self, r: FloatArray, subject: IntArray, robot: NDArray[np.bool_]
+        self, r: FloatArray, subject: IntArray, robot: NDArray[np.bool_],
+        observer: IntArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
-        """Range [mm] and bearing [rad] standard deviations of readings at range ``r``."""
+        """Range [mm] and bearing [rad] standard deviations of readings at range ``r``.
+
+        ``observer``: each reading's observing robot (index), for its camera's factors
+        (None: factors 1).
+        """
         r = np.asarray(r, dtype=float)
         base = np.where(robot, self.robot_range_sigma0 + self.robot_range_sigma_slope * r,
                         self.range_sigma0 + self.range_sigma_slope * r)
@@ -147,7 +168,11 @@ class RecordedNoise:
         bb = np.where(robot, self.robot_bearing_sigma, self.bearing_sigma)
         bs = np.asarray(self.subject_bearing_sigma, dtype=float)[subject - 1]
         k = self.reading_inflation
-        return k * np.sqrt(base**2 + sc**2), k * np.sqrt(bb**2 + bs**2)
+        fr = fb = 1.0
+        if observer is not None:
+            fr = np.asarray(self.observer_range_sigma, dtype=float)[observer]
+            fb = np.asarray(self.observer_bearing_sigma, dtype=float)[observer]
+        return k * fr * np.sqrt(base**2 + sc**2), k * fb * np.sqrt(bb**2 + bs**2)
 
 
 @dataclass(frozen=True)
@@ -489,12 +514,18 @@ def _reading_terms(
     u = d / r[:, None]
     nvec = np.stack([-d[:, 1], d[:, 0]], -1) / (r**2)[:, None]
     subject = ep.subject[sel]
-    scale = 1.0 + noise.range_scale + np.asarray(noise.subject_range_scale)[subject - 1]
+    zb = z[:, 1]
+    c1, c2, c4 = noise.range_scale_bearing
+    d1, d3 = noise.bearing_distortion
+    scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[i]
+             + np.asarray(noise.subject_range_scale)[subject - 1]
+             + c1 * zb + c2 * zb**2 + c4 * zb**4)
     bias = (np.asarray(noise.bearing_bias, dtype=float)[i]
-            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1])
+            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1]
+            + d1 * zb + d3 * zb**3)
     pred_r = scale * r + noise.range_offset
     pred_b = np.arctan2(d[:, 1], d[:, 0]) - th_o + bias
-    sig = np.stack(noise.reading_sigmas(r, subject, robot), -1)
+    sig = np.stack(noise.reading_sigmas(r, subject, robot, i), -1)
     res = np.stack([z[:, 0] - pred_r, wrap_angle(z[:, 1] - pred_b)], -1)
     # d(d)/d(observer): -I on position, -J R(theta) d_obs on heading; J ro = (-ro_y, ro_x).
     dd_th_o = -np.stack([-ro[:, 1], ro[:, 0]], -1)
