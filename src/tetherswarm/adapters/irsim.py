@@ -181,6 +181,10 @@ class IrSimSwarm(HoldsTeamTruth):
         ir-sim is not installed.
     """
 
+    #: Called by the command line before any work: a missing ``irsim`` extra is reported
+    #: at once (a backend may define ``preflight`` to check what it needs).
+    preflight = staticmethod(import_irsim)
+
     def __init__(
         self,
         world: World,

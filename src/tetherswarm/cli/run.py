@@ -307,10 +307,10 @@ def run(
     with Status("run", enabled=not (quiet or as_json or dry_run)) as status:
         status.update("loading the scenario")
         sc = load_scenario(resolve_scenario_path(scenario), overrides or ())
-        if backend == "irsim":
-            from tetherswarm.adapters.irsim import import_irsim
-
-            import_irsim()  # a missing extra is reported before the run, not after planning
+        backend_class = registry.make("backend", backend.value)
+        preflight = getattr(backend_class, "preflight", None)
+        if preflight is not None:
+            preflight()  # a missing extra is reported before the run, not after planning
         setup = sc.setup()
         status.n = len(setup.configurations) - 1
         spec = registry.make("strategy", strategy.value)
