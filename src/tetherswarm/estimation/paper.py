@@ -71,8 +71,9 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from tetherswarm.estimation.belief import Belief
+from tetherswarm.estimation.belief import AT_FIX, ONE_COMMAND, Belief, schur_keep
 from tetherswarm.estimation.factors import GaussPrior, Graph, Layout
+from tetherswarm.estimation.joint import FIX_LIMIT
 from tetherswarm.estimation.problem import Prepared, floor_cov, prepare
 from tetherswarm.estimation.solver import factor_solve, marginal_blocks, solve
 from tetherswarm.estimation.types import Estimate, LocalizerParams
@@ -360,6 +361,118 @@ def _propagate(
     return 0.5 * (Ps + Ps.transpose(0, 2, 1)), Cus
 
 
+def prior_joint_cov(prior: Belief, part: NDArray[np.int64], Pu: FloatArray) -> FloatArray:
+    """Joint covariance ``(3m, 3m)`` of the preliminary poses of members ``part``.
+
+    The diagonal blocks are ``Pu`` (the floored marginals the estimator weighs with). The
+    members of the belief's last fix (:attr:`Belief.fix`) that executed nothing since, or
+    one command, keep the fix's correlations: ``F C F^T`` with ``C`` the fix's joint
+    covariance and ``F`` the command's first-order map of the start pose (identity for a
+    member that did not move); each block then gets what its marginal adds to that (the
+    motion noise, the floors), clamped positive semi-definite. Everybody else is
+    uncorrelated. A team re-localized from member-by-member marginals counts its common
+    error (a tether's rotation about a landmark, which readings of a point landmark cannot
+    see) as independent per member, and its covariance collapses with every fix.
+    """
+    m = len(part)
+    out = np.zeros((3 * m, 3 * m))
+    for j in range(m):
+        out[3 * j : 3 * j + 3, 3 * j : 3 * j + 3] = Pu[j]
+    fix = prior.fix
+    if fix is None or m == 0:
+        return out
+    where = {int(w): k for k, w in enumerate(fix.members)}
+    slot = np.array([where.get(int(w), -1) for w in part], dtype=np.int64)
+    state = prior.fix_states()[part]
+    lm = prior.last_move
+    moved = (slot >= 0) & (state == ONE_COMMAND)
+    if lm is not None:
+        moved &= lm.valid[part]
+    else:
+        moved[:] = False
+    cover = (slot >= 0) & ((state == AT_FIX) | moved)
+    if cover.sum() < 2:
+        return out
+    keep = np.zeros(len(fix.members), dtype=bool)
+    keep[slot[cover]] = True
+    try:
+        C_all = np.linalg.inv(schur_keep(fix.info, keep))
+    except np.linalg.LinAlgError:
+        return out
+    pos = np.cumsum(keep) - 1  # fix slot -> block of C_all
+    js = np.flatnonzero(cover)
+    F = np.repeat(np.eye(3)[None], len(js), axis=0)
+    if lm is not None:
+        mv = moved[js]
+        u = part[js[mv]]
+        h = lm.start_X_GM[u, 2] + lm.turn[u]
+        F[mv, 0, 2] = -lm.distance[u] * np.sin(h)
+        F[mv, 1, 2] = lm.distance[u] * np.cos(h)
+    blocks = [3 * pos[slot[j]] + np.arange(3) for j in js]
+    for a, ja in enumerate(js):
+        for b, jb in enumerate(js):
+            C = C_all[np.ix_(blocks[a], blocks[b])]
+            D = F[a] @ C @ F[b].T
+            if a == b:
+                extra = 0.5 * ((Pu[ja] - D) + (Pu[ja] - D).T)
+                lam, V = np.linalg.eigh(extra)
+                D = D + (V * np.maximum(lam, 0.0)) @ V.T
+            out[3 * ja : 3 * ja + 3, 3 * jb : 3 * jb + 3] = D
+    return 0.5 * (out + out.T)
+
+
+def _block_diag(B: FloatArray) -> FloatArray:
+    """``(k, 3, 3)`` blocks on the diagonal of a ``(3k, 3k)`` matrix."""
+    k = len(B)
+    out = np.zeros((3 * k, 3 * k))
+    for j in range(k):
+        out[3 * j : 3 * j + 3, 3 * j : 3 * j + 3] = B[j]
+    return out
+
+
+def _dense_inverse(info: FloatArray | sp.csc_matrix) -> FloatArray:
+    """Return the local topology's covariance (its information inverted), dense."""
+    H = np.asarray(info.toarray() if sp.issparse(info) else info, dtype=float)
+    if len(H) == 0:
+        return np.zeros((0, 0))
+    out = np.linalg.inv(H)
+    return 0.5 * (out + out.T)
+
+
+def _superimposed_maps(
+    topo: LocalTopology,
+    sup: Superimposition,
+    src: FloatArray,
+    dst: FloatArray,
+    w: FloatArray,
+    offsets: FloatArray,
+    wh: FloatArray,
+    poses: NDArray[np.int64],
+    m: int,
+) -> tuple[FloatArray, FloatArray]:
+    """Return the superimposed errors as ``Ax δx + Au δu`` (all of them, cross terms kept).
+
+    ``Ax (3c, n_var)`` over the local-topology unknowns, ``Au (3c, 3m)`` over the
+    preliminary poses of all ``m`` participants (component members ``poses`` at their
+    blocks): member ``j``'s error is ``S δx_j + T_j γ`` (:func:`_linear_maps`).
+    """
+    G, Gu, S, T = _linear_maps(topo, sup, src, dst, w, offsets, wh)
+    c = len(poses)
+    n_var = topo.layout.n_var
+    Ax = np.zeros((c, 3, n_var))
+    pc = topo.layout.pose_cols
+    for j in range(c):
+        for a in range(3):
+            if pc[j, a] >= 0:
+                Ax[j, :, pc[j, a]] += S[:, a]
+    Ax += np.einsum("jab,bv->jav", T, G)
+    Gu_full = np.zeros((5, 3 * m))
+    for j, p in enumerate(poses):
+        Gu_full[:, 3 * p : 3 * p + 3] = Gu[j]
+    Au = np.einsum("jab,bv->jav", T, Gu_full)
+    return Ax.reshape(3 * c, n_var), Au.reshape(3 * c, 3 * m)
+
+
 def _components(prep: Prepared) -> tuple[int, NDArray[np.int64]]:
     m, k = len(prep.part), len(prep.landmarks)
     g = prep.graph
@@ -399,6 +512,20 @@ def localize_paper(
 
     X_out = Xu.copy()
     P_out = Pu.copy()
+    # Small teams: every error source's map into every fused pose, so the prior's
+    # correlations (the last fix) enter and the estimate's joint covariance comes out.
+    dense = m <= FIX_LIMIT
+    if dense:
+        # Weights (the gain) from the floored prior the estimator assumes; the reported
+        # covariance from the prior's own error covariance (the floors are a weighting
+        # choice, not an error the members have).
+        Su = prior_joint_cov(prior, part, Pu)
+        P_true = np.array(P_mean[part], dtype=float)
+        if prep.home >= 0:
+            P_true[prep.home] = Pu[prep.home]
+        Su_true = prior_joint_cov(prior, part, P_true)
+        Fu = np.eye(3 * m)  # fused error = Fu δu + (per component) Fx δx
+        Px = np.zeros((3 * m, 3 * m))
     loc = np.zeros(m, dtype=bool)
     total_cost, total_it = 0.0, 0
     n_comp, labels = _components(prep)
@@ -450,22 +577,57 @@ def localize_paper(
         Xs = np.column_stack(
             [(topo.X[:, :2] - sup.abar) @ R.T + sup.bbar, wrap_angle(topo.X[:, 2] + sup.phi)]
         )
-        Ps, Cus = _propagate(topo, sup, src, dst, w, offsets, wh, Pu[poses])
+        Pk = Pu[poses]
+        if dense:
+            Ax, Au = _superimposed_maps(topo, sup, src, dst, w, offsets, wh, poses, m)
+            Hinv = _dense_inverse(topo.info)
+            rows = (3 * poses[:, None] + np.arange(3)).reshape(-1)
+            Ps_full = Ax @ Hinv @ Ax.T + Au @ Su @ Au.T
+            Cus_full = Su[rows] @ Au.T
+            idx = np.arange(len(poses))
+            Ps = Ps_full.reshape(len(poses), 3, len(poses), 3)[idx, :, idx, :]
+            Cus = Cus_full.reshape(len(poses), 3, len(poses), 3)[idx, :, idx, :]
+        else:
+            Ps, Cus = _propagate(topo, sup, src, dst, w, offsets, wh, Pk)
         # Final: the best linear combination of the preliminary and superimposed poses
         # (correlated through the superimposition): x_u + K (x_s - x_u).
-        Pk = Pu[poses]
         D = Pk + Ps - Cus - Cus.transpose(0, 2, 1)
         K = np.linalg.solve(D, (Pk - Cus).transpose(0, 2, 1)).transpose(0, 2, 1)
         innov = Xs - Xu[poses]
         innov[:, 2] = wrap_angle(innov[:, 2])
         X_out[poses] = Xu[poses] + np.einsum("kij,kj->ki", K, innov)
         IK = np.eye(3) - K
-        KC = IK @ Cus @ K.transpose(0, 2, 1)
-        Pf = IK @ Pk @ IK.transpose(0, 2, 1) + K @ Ps @ K.transpose(0, 2, 1) + KC
-        Pf = Pf + KC.transpose(0, 2, 1)
-        P_out[poses] = 0.5 * (Pf + Pf.transpose(0, 2, 1))
+        if dense:
+            Kbd = _block_diag(K)
+            Fx = Kbd @ Ax
+            Px[np.ix_(rows, rows)] = Fx @ Hinv @ Fx.T
+            Fu[rows] = _block_diag(IK) @ Fu[rows] + Kbd @ Au
+        else:
+            KC = IK @ Cus @ K.transpose(0, 2, 1)
+            Pf = IK @ Pk @ IK.transpose(0, 2, 1) + K @ Ps @ K.transpose(0, 2, 1) + KC
+            Pf = Pf + KC.transpose(0, 2, 1)
+            P_out[poses] = 0.5 * (Pf + Pf.transpose(0, 2, 1))
         loc[poses] = has_home or len(pts) > 0
 
+    info_members, info = None, None
+    if dense:
+        Pf_full = Px + Fu @ Su_true @ Fu.T
+        Pf_full = 0.5 * (Pf_full + Pf_full.T)
+        idx = np.arange(m)
+        P_out = Pf_full.reshape(m, 3, m, 3)[idx, :, idx, :].copy()
+        if prep.home >= 0:
+            P_out[prep.home] = Pu[prep.home]
+        free = np.ones(m, dtype=bool)
+        if prep.home >= 0:
+            free[prep.home] = False
+        if params.fix_prior and free.any():
+            cols = (3 * np.flatnonzero(free)[:, None] + np.arange(3)).reshape(-1)
+            try:
+                info = np.linalg.inv(Pf_full[np.ix_(cols, cols)])
+                info = 0.5 * (info + info.T)
+                info_members = part[free]
+            except np.linalg.LinAlgError:
+                info_members, info = None, None
     X = prior.X_GM.copy()
     cov = prior.cov.copy()
     X[part] = X_out
@@ -477,4 +639,4 @@ def localize_paper(
         cov[HOME] = 0.0
         localized[HOME] = True
     X[:, 2] = wrap_angle(X[:, 2])
-    return Estimate(X, cov, localized, total_cost, total_it)
+    return Estimate(X, cov, localized, total_cost, total_it, info_members, info)
