@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tetherswarm.estimation.integrity import IntegrityParams, check, position_bound
+from tetherswarm.estimation.integrity import CHI2_2_95, IntegrityParams, check, position_bound
 from tetherswarm.estimation.localization import localize, localize_checked
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.models.sensing import SensingModel
@@ -95,3 +95,16 @@ def test_sidak_level_and_bound() -> None:
     assert np.mean(np.hypot(*e.T) <= r) == pytest.approx(0.95, abs=0.01)
     with pytest.raises(ValueError, match=r"IntegrityParams\.alpha"):
         IntegrityParams(alpha=1.5)
+
+
+@pytest.mark.parametrize("minor", [0.0, 0.5, 3.0, 9.0])
+def test_bound_holds_95_percent_of_anisotropic_errors(minor: float) -> None:
+    """The radius is the 95 % quantile of the error's length, whatever the axis ratio."""
+    rng = np.random.default_rng(1)
+    cov = np.array([[9.0, 0.0, 0.0], [0.0, minor, 0.0], [0.0, 0.0, 0.0]])
+    R = np.array([[np.cos(0.7), -np.sin(0.7), 0.0], [np.sin(0.7), np.cos(0.7), 0.0], [0, 0, 1]])
+    cov = R @ cov @ R.T
+    e = rng.multivariate_normal(np.zeros(3), cov, size=40000)[:, :2]
+    r = float(position_bound(cov[None])[0])
+    assert np.mean(np.hypot(*e.T) <= r) == pytest.approx(0.95, abs=0.004)
+    assert 1.959 * 3.0 <= r <= np.sqrt(CHI2_2_95 * 9.0) + 1e-9
