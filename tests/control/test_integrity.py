@@ -3,7 +3,7 @@ members are never taken as localized and their uncertainty grows with their moti
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -49,6 +49,7 @@ class Pusher:
     member: int
     delta: np.ndarray
     done: bool = False
+    searchers: set[int] = field(default_factory=set)  # members moved by a recovery
 
     @property
     def roster(self) -> Roster:
@@ -58,6 +59,8 @@ class Pusher:
         if not self.done and commands.configuration == self.at:
             self.sim.displace_member(self.member, self.delta)
             self.done = True
+        if commands.stage == "recovery":
+            self.searchers.update(int(m) for m in commands.members)
         return self.sim.execute(commands)
 
     def sense(self) -> Measurements:
@@ -127,3 +130,21 @@ def test_unanchored_pair_keeps_a_growing_covariance(method: str) -> None:
     assert np.all(np.diff(traces) > 0.0) and np.all(np.diff(bounds) > 0.0)
     assert sorted(check_lost(team, monitor, params.integrity)) == [1, 2]
     assert [e.kind for e in team.log.events] == ["member_lost"]
+
+
+
+def test_a_free_sensor_goes_to_look_and_the_pushed_robot_is_found() -> None:
+    """Fig. 11 at C_3 has sensors off the chain; one of them looks beyond the team's rim
+    while the pushed robot searches, and the robot is found: its events resolved, it is
+    not abandoned, and it ends the run near its goal."""
+    log, io, setup = _run_pushed("joint")
+    assert [e.configuration for e in log.events if e.kind == "member_lost"] == [io.at]
+    scouts = io.searchers & set(setup.roster.sensors.tolist())
+    assert len(scouts) == 1 and io.member in io.searchers
+    assert not scouts & set(log.configuration(io.at).chain)  # a sensor off the chain
+    named = [e for e in log.events if e.kind in INTEGRITY_EVENTS and io.member in e.members]
+    assert named and all(e.recovered is True for e in named)
+    assert io.member not in log.abandoned
+    p_true = io.sim.truth_X_GM()[io.member, :2]
+    p_des = setup.configurations[-1].p_GR[io.member - 1]
+    assert float(np.hypot(*(p_true - p_des))) < 30.0

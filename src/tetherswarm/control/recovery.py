@@ -13,10 +13,11 @@
 reaches, that no chain of readings ties to the home base or a landmark (its estimate is its
 propagated prior), or whose 95 % position bound exceeds ``IntegrityParams.lost_bound``, is
 lost: ``"member_lost"``. :func:`recover` then has it search for the team by dead reckoning
-in growing steps (an expanding square), localizing after each, until a reading reaches it
-and it is anchored; then the closed loop of the configuration is run again. If it does not
-come back within ``IntegrityParams.recovery_steps`` legs the run
-goes on without it (:attr:`RunLog.abandoned`) and its event stays unresolved.
+in growing steps (an expanding square), localizing after each, while a free sensor goes to
+look beyond the team's rim, until a reading reaches it and it is anchored; then the closed
+loop of the configuration is run again. If it does not come back within
+``IntegrityParams.recovery_steps`` legs the run goes on without it (:attr:`RunLog.abandoned`)
+and its event stays unresolved.
 
 Everything here uses the belief, the readings and the estimates only (information barrier).
 """
@@ -148,6 +149,43 @@ def check_lost(team: Team, monitor: IntegrityMonitor, params: IntegrityParams) -
     return lost
 
 
+def free_sensors(team: Team, monitor: IntegrityMonitor) -> list[int]:
+    """Sensors not on the configuration's tether chain, alive, anchored and consistent.
+
+    They carry no link of the tether, so they can leave their place to look for a lost
+    robot without breaking the chain of the robots that are not lost.
+    """
+    rec = team.log.configuration(monitor.configuration)
+    on_chain = set(rec.chain)
+    good = monitor.good
+    return [
+        int(s) for s in team.roster.sensors
+        if int(s) not in on_chain and int(s) not in team.lost
+        and good is not None and bool(good[int(s)])
+    ]  # fmt: skip
+
+
+def lookout(team: Team, monitor: IntegrityMonitor, leg: int, searchers: set[int]) -> FloatArray:
+    """Where a free sensor looks on search leg ``leg`` [mm]: beyond the team's rim.
+
+    The direction turns by 3/8 of a turn per leg (eight legs visit eight directions), seen
+    from the centroid of the anchored, consistent members; the point lies ``0.9 z_max``
+    beyond the member farthest along that direction, so the sensor stays in range of it
+    (and anchored) while it extends the team's reach there by almost a sensing range.
+    """
+    good = monitor.good
+    members = [
+        m for m in range(1, team.roster.n_members)
+        if good is not None and good[m] and m not in searchers and m not in team.lost
+    ]  # fmt: skip
+    p = team.belief.p_GM[members] if members else team.belief.p_GM[[0]]
+    centre = p.mean(axis=0)
+    angle = 0.75 * np.pi * leg
+    u = np.array([np.cos(angle), np.sin(angle)])
+    far = p[int(np.argmax((p - centre) @ u))]
+    return np.asarray(far + 0.9 * team.sensing.sensing_range * u, dtype=float)
+
+
 def recover(
     team: Team, monitor: IntegrityMonitor, lost: list[int], params: IntegrityParams
 ) -> list[int]:
@@ -160,11 +198,19 @@ def recover(
     after each, the team localized after every leg (``params.recovery_steps`` legs at most).
     A robot is back when a reading reaches it and it is anchored and consistent with its
     bound within ``params.lost_bound``; it then stops searching.
+
+    Meanwhile one free sensor (:func:`free_sensors`, off the tether chain) goes to look: on
+    every leg it drives to a :func:`lookout` beyond the team's rim, a new direction each
+    leg, so that a reading of it can reach the robot from there; when the search ends it
+    drives back to where it started.
     """
     robots = team.roster.robots
     remaining = list(lost)
     spacing = 0.75 * team.sensing.sensing_range
     tags = Tags("recovery", monitor.configuration)
+    free = free_sensors(team, monitor)
+    scout = free[0] if free else None
+    home_point = team.belief.p_GM[scout].copy() if scout is not None else None
     for leg in range(params.recovery_steps):
         if not remaining:
             break
@@ -172,6 +218,8 @@ def recover(
         angle = 0.5 * np.pi * leg
         step = length * np.array([np.cos(angle), np.sin(angle)])
         goals = {m: team.belief.p_GM[m] + step for m in remaining}
+        if scout is not None:
+            goals[scout] = lookout(team, monitor, leg, {scout, *remaining})
         move_round(team, goals, predecessor={}, tags=tags)
         team.localize()
         bounds = dict(zip(robots.tolist(), robot_bounds(team).tolist(), strict=True))
@@ -180,4 +228,7 @@ def recover(
             m for m in remaining
             if good is None or not good[m] or bounds[m] > params.lost_bound
         ]  # fmt: skip
+    if scout is not None and home_point is not None:
+        move_round(team, {scout: home_point}, predecessor={}, tags=tags)
+        team.localize()
     return remaining
