@@ -140,3 +140,57 @@ def test_the_clearance_grows_with_uncertainty_and_leg_length() -> None:
     c = router.clearance(np.vstack([_cov(0.0), _cov(4.0), _cov(0.0)]), [0.0, 0.0, 200.0])
     assert c[0] == 5.0  # the body, rounded up to 5 mm
     assert c[0] < c[1] and c[0] < c[2] <= MAX_CLEARANCE
+
+
+def test_a_goal_next_to_a_wall_is_approached_head_on_not_along_the_wall() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    router = Router()
+    box = Polygon(BOX)
+    p = np.array([[100.0, 90.0]])  # above-left of the box, 15 mm above the top's height
+    goal = np.array([[250.0, 85.0]])  # 10 mm above the top face
+    cov = _cov(5.0)
+    c = float(router.clearance(cov, [np.hypot(*(goal - p)[0])])[0])
+    assert c > 10.0
+    track = [p[0]]
+    for _ in range(6):
+        p_next, routed = router.next_waypoints(world, [], track[-1][None], goal, cov)
+        track.append(p_next[0])
+        if not routed[0]:
+            break
+    assert np.allclose(track[-1], goal[0])
+    # Every leg but the last keeps the clearance (independent geometry); the last meets the
+    # goal within 45 degrees of head-on: no point of it is nearer the box than the goal.
+    for a, b in zip(track[:-2], track[1:-1], strict=True):
+        assert box.distance(LineString([a, b])) >= c - 1e-6
+    last = LineString([track[-2], track[-1]])
+    assert box.distance(last) >= box.distance(Point(goal[0])) - 1e-6
+    assert last.length < c + 2.0
+
+
+def test_a_member_between_two_equal_routes_keeps_its_side() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    router = Router()
+    goal = np.array([[450.0, 0.0]])
+    members = np.array([1])
+    first, _ = router.next_waypoints(world, [], np.array([[0.0, 0.5]]), goal, _cov(1.0), members)
+    # A re-localization puts it a millimetre on the other side of the box's axis.
+    again, _ = router.next_waypoints(world, [], np.array([[0.0, -0.5]]), goal, _cov(1.0), members)
+    fresh, _ = Router().next_waypoints(world, [], np.array([[0.0, -0.5]]), goal, _cov(1.0))
+    assert np.sign(first[0, 1]) == np.sign(again[0, 1]) != np.sign(fresh[0, 1])
+
+
+def test_a_leg_needing_more_clearance_than_the_cap_is_cut_to_the_longest_that_fits() -> None:
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    router = Router(sigma_turn0=np.deg2rad(3.4), k_drift=np.deg2rad(34) / 1000, k_turn=0.17)
+    p = np.array([[-100.0, 130.0]])  # above the box, 55 mm clear of its top
+    goal = np.array([[600.0, 130.0]])
+    cov = np.diag([1.0, 1.0, np.deg2rad(1.0) ** 2])[None]
+    p_next, routed = router.next_waypoints(world, [], p, goal, cov, heading=np.zeros(1))
+    length = router.longest_leg(cov[0], 0.0)
+    assert routed.tolist() == [True]
+    assert np.hypot(*(p_next - p)[0]) == pytest.approx(length)
+    need = router.needed(cov, [length], [0.0])[0]
+    assert need == pytest.approx(MAX_CLEARANCE)
+    # Without the headings (open loop's routing is unchanged) nothing is cut.
+    p_open, _ = router.next_waypoints(world, [], p, goal, cov)
+    assert p_open.tolist() == goal.tolist()

@@ -139,7 +139,8 @@ class Team:
     def __post_init__(self) -> None:
         if self.router is None and self.params.routing:
             noise = self.motion.noise
-            self.router = Router(self.params.body_radius, noise.sigma_turn0, noise.k_drift)
+            self.router = Router(self.params.body_radius, noise.sigma_turn0, noise.k_drift,
+                                 noise.k_turn)  # fmt: skip
 
     def next_waypoints(
         self, members: NDArray[np.int64], p_goal: FloatArray
@@ -149,7 +150,10 @@ class Team:
             return np.asarray(p_goal, dtype=float), np.zeros(len(members), dtype=bool)
         return self.router.next_waypoints(
             self.world, self.revealed, self.belief.p_GM[members], p_goal,
-            self.belief.cov[members],
+            self.belief.cov[members], members,
+            # Headings (turn errors, legs cut for the clearance) only for a team that is
+            # re-localized at waypoints: cutting a dead-reckoned leg would gain nothing.
+            self.belief.X_GM[members, 2] if self.face_waypoints else None,
         )  # fmt: skip
 
     @property
@@ -296,8 +300,8 @@ def move_round(
     to the route's next waypoint and re-planned from its belief there, in further
     ``execute`` calls, until it reaches its goal, is stopped (contact, guard) or has used
     :data:`~tetherswarm.control.routing.MAX_LEGS` legs; legs short of the goal are not
-    guarded. At a waypoint, members facing a large turn turn first and are re-localized
-    (``team.face_waypoints``, :func:`face_goals`). Members whose straight leg is clear get
+    guarded. At a waypoint the team is re-localized and members facing a large turn turn first
+    and are re-localized again (``team.face_waypoints``, :func:`face_goals`). Members whose straight leg is clear get
     exactly the straight command. The reports of all the calls are returned as one
     :class:`Executed` (per member its last leg).
     """
@@ -319,6 +323,10 @@ def move_round(
         if not pending:
             break
         if team.face_waypoints and team.world is not None:
+            # Re-localize at the waypoint before facing the next leg: members routed through
+            # one corner all believe they stand on it (dead reckoning), and stacked beliefs
+            # would not be turned first (face_goals); the estimate tells them apart.
+            team.localize()
             face_goals(team, pending, tags=tags)
     return _merge_reports(reports)
 
@@ -427,15 +435,17 @@ def face_goals(team: Team, goals: Mapping[int, FloatArray], *, tags: Tags) -> bo
         return False
     members = np.array(sorted(goals), dtype=np.int64)
     p_goal = np.array([goals[int(m)] for m in members], dtype=float).reshape(-1, 2)
-    p_goal, _ = team.next_waypoints(members, p_goal)  # face the route's first leg
+    p_goal, via = team.next_waypoints(members, p_goal)  # face the route's first leg
     p = team.belief.p_GM
     turn, distance = command_to(team.belief.X_GM[members], p_goal)
     big = (distance > MIN_MOVE) & (np.abs(turn) > PRE_TURN_MIN)
     # A member standing on another (all sensors start on the home base) reads no bearing
-    # that could tell its heading; turning it first would gain nothing.
+    # that could tell its heading; turning it first would gain nothing. Members routed
+    # around an obstacle turn first all the same: those routed through one corner stand on
+    # each other there, and the others around them give their headings.
     gap = np.hypot(*(p[members][:, None, :] - p[None, :, :]).transpose(2, 0, 1))
     gap[np.arange(len(members)), members] = np.inf
-    big &= gap.min(axis=1) > MIN_SEPARATION
+    big &= (gap.min(axis=1) > MIN_SEPARATION) | via
     if not big.any():
         return False
     team.execute(
