@@ -23,3 +23,36 @@ def test_validate_says_when_every_transfer_is_straight(
     assert main(["validate", "u_thin_arms"]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "all 4 straight (centroid legs clear of the known obstacles)" in out
+
+
+def test_validate_refuses_a_robot_whose_body_lies_in_a_known_obstacle(
+    tmp_path: pytest.TempPathFactory,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("COLUMNS", "400")  # one line per message
+    path = tmp_path / "body.yaml"  # type: ignore[operator]
+    path.write_text(
+        "name: body\n"
+        "world:\n"
+        "  bounds: [-500, -500, 800, 500]\n"
+        "  obstacles:\n"
+        "    - {name: box, vertices: [[150, -75], [300, -75], [300, 75], [150, 75]]}\n"
+        "swarm: {n_robots: 2, body_radius: BODY}\n"
+        "path:\n"
+        "  configurations:\n"
+        "    - {centroid: [0, 0], robots: [[-20, 0], [20, 0]]}\n"
+        "    - {centroid: [115, 200], robots: [[-20, 0], [20, 0]]}\n"
+        "    - {centroid: [120, 0], robots: [[-20, 0], [20, 0]]}\n"
+        "sensors: {n_sensors: 2}\n".replace("BODY", "5")
+    )
+    assert main(["validate", str(path)]) == 0  # the robot at (140, 0) is 10 mm from the box
+    capsys.readouterr()
+    path.write_text(path.read_text().replace("body_radius: 5", "body_radius: 12"))
+    assert main(["validate", str(path)]) == 2
+    err = " ".join(capsys.readouterr().err.split())
+    assert (
+        "path.configurations[2].robots[1]: position [140.0, 0.0] in G is 10 mm from "
+        "world.obstacles[0]: the robot's body (swarm.body_radius 12 mm) lies in it"
+    ) in err
+    assert "configurations[1]" not in err

@@ -194,3 +194,16 @@ def test_a_leg_needing_more_clearance_than_the_cap_is_cut_to_the_longest_that_fi
     # Without the headings (open loop's routing is unchanged) nothing is cut.
     p_open, _ = router.next_waypoints(world, [], p, goal, cov)
     assert p_open.tolist() == goal.tolist()
+
+
+def test_a_body_radius_changes_nothing_where_no_obstacle_is_known() -> None:
+    setup = load_scenario(builtin_scenario_path("fig11")).setup()
+    assert setup.controller.body_radius == 0.0  # the default: points
+    bodies = dataclasses.replace(
+        setup, controller=dataclasses.replace(setup.controller, body_radius=20.0)
+    )
+    a = run_scenario(setup, strategy="tether", seed=2).to_dict()
+    b = run_scenario(bodies, strategy="tether", seed=2).to_dict()
+    a.pop("timings")
+    b.pop("timings")
+    assert a == b

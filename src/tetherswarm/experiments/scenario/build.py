@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
 import numpy as np
+import shapely
 from numpy.typing import NDArray
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -123,7 +124,7 @@ def draw_configurations(
                 topology_radius=swarm.topology_radius,
                 min_spacing=swarm.min_spacing,
             )
-            if all(_placeable(world, c.p_GR, z_max) for c in path):
+            if all(_placeable(world, c.p_GR, z_max, swarm.body_radius) for c in path):
                 return tuple(path)
         raise ScenarioFileError(
             scenario.source,
@@ -144,7 +145,7 @@ def draw_configurations(
                 radius=swarm.topology_radius,
                 min_spacing=swarm.min_spacing,
             )
-            if _placeable(world, transform_points(X_GC, p_CR), z_max):
+            if _placeable(world, transform_points(X_GC, p_CR), z_max, swarm.body_radius):
                 break
         else:
             raise ScenarioFileError(
@@ -158,16 +159,25 @@ def draw_configurations(
     return tuple(out)
 
 
-def _placeable(world: World, p_GR: FloatArray, sensing_range: float) -> bool:
-    """Robots inside the bounds, outside every obstacle, and connected within range."""
+def _placeable(
+    world: World, p_GR: FloatArray, sensing_range: float, body_radius: float = 0.0
+) -> bool:
+    """Robots inside the bounds, outside every obstacle, and connected within range.
+
+    With a ``body_radius`` [mm] > 0 each robot stands at least that far from every obstacle.
+    """
     xmin, ymin, xmax, ymax = world.bounds
     inside = (
         (p_GR[:, 0] >= xmin) & (p_GR[:, 0] <= xmax) & (p_GR[:, 1] >= ymin) & (p_GR[:, 1] <= ymax)
     )
     if not inside.all():
         return False
-    if world.region(known_only=False).contains_interior(p_GR).any():
+    region = world.region(known_only=False)
+    if region.contains_interior(p_GR).any():
         return False
+    if body_radius > 0.0 and not region.is_empty:
+        if np.any(shapely.distance(region.geometry, shapely.points(p_GR)) < body_radius):
+            return False
     return _connected(p_GR, sensing_range)
 
 

@@ -328,8 +328,11 @@ def _obstacle_hits(world: World, p: FloatArray) -> list[int | None]:
     return hits
 
 
-def _where(world: World, p: FloatArray) -> list[str | None]:
-    """Why each point cannot be a desired position: outside the bounds, inside an obstacle."""
+def _where(world: World, p: FloatArray, body_radius: float = 0.0) -> list[str | None]:
+    """Why each point cannot be a desired position: outside the bounds, inside an obstacle.
+
+    With a ``body_radius`` [mm] > 0, also a robot whose body overlaps an obstacle.
+    """
     xmin, ymin, xmax, ymax = world.bounds
     hits = _obstacle_hits(world, p)
     out: list[str | None] = []
@@ -340,6 +343,15 @@ def _where(world: World, p: FloatArray) -> list[str | None]:
             out.append(f"lies inside world.obstacles[{hit}]")
         else:
             out.append(None)
+        if out[-1] is None and body_radius > 0.0:
+            for k, o in enumerate(world.obstacles):
+                d = float(shapely.Polygon(o.vertices).distance(shapely.Point(q)))
+                if d < body_radius:
+                    out[-1] = (
+                        f"is {_num(d)} mm from world.obstacles[{k}]: the robot's body "
+                        f"(swarm.body_radius {_num(body_radius)} mm) lies in it"
+                    )
+                    break
     return out
 
 
@@ -396,7 +408,8 @@ def _check_path(
         if world is not None:
             X_GC = np.array([*c.centroid, np.deg2rad(c.theta_deg)])
             p_GR = transform_points(X_GC, p_CR)
-            for k, why in enumerate(_where(world, p_GR)):
+            radius = swarm.body_radius if swarm is not None else 0.0
+            for k, why in enumerate(_where(world, p_GR, radius)):
                 if why is not None:
                     errors.append(f"{here}.robots[{k}]: position {_pt(p_GR[k])} in G {why}")
     return errors

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import types
@@ -152,11 +153,17 @@ class WorldSpec(_Spec):
 
 
 class SwarmSpec(_Spec):
-    """``swarm``: number of robots and the random-topology parameters [mm]."""
+    """``swarm``: number of robots, the random-topology parameters and the body radius [mm].
+
+    ``body_radius``: every member's body is a disc of this radius; routed moves keep it from
+    the known obstacles, and robots of a configuration must stand at least this far from every
+    obstacle. 0 (the default): members are points.
+    """
 
     n_robots: Annotated[Int, Field(ge=1, le=MAX_ROBOTS)] = 10
     topology_radius: Annotated[Finite, Field(ge=1.0)] = 75.0
     min_spacing: Annotated[Finite, Field(ge=0.0)] = 25.0
+    body_radius: Annotated[Finite, Field(ge=0.0, le=1000.0)] = _CONTROLLER.body_radius
 
     @model_validator(mode="after")
     def _spacing_fits(self) -> SwarmSpec:
@@ -482,7 +489,9 @@ class Scenario(_Spec):
             motion=MotionModel(self.noise.motion.build()),
             sensing=self.noise.sensing.build(),
             planner=self.planner_params(),
-            controller=self.controller.build(),
+            controller=dataclasses.replace(
+                self.controller.build(), body_radius=self.swarm.body_radius
+            ),
             events=tuple(FaultEvent(e.kind, e.configuration, e.member) for e in self.events),
             faults=FaultRates(self.faults.sensor_failure_rate),
             inchworm=self.controller.inchworm.build(),
