@@ -26,6 +26,7 @@ from pydantic_core import PydanticCustomError
 
 from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
+from tetherswarm.estimation.integrity import IntegrityParams
 from tetherswarm.estimation.types import LocalizerParams
 from tetherswarm.experiments.scenario.build import (
     FaultEvent,
@@ -46,6 +47,7 @@ _CONTROLLER = ControllerParams()
 _LOCALIZER = LocalizerParams()
 _PLANNER = PlannerParams()
 _INCHWORM = InchwormParams()
+_INTEGRITY = IntegrityParams()
 
 
 # --------------------------------------------------------------------------------------------
@@ -331,6 +333,7 @@ class InchwormSpec(_Spec):
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _INCHWORM.max_corrections
     cycle: Bool = _INCHWORM.cycle
     face_first: Bool = _INCHWORM.face_first
+    criterion: Literal["drift", "variance"] = _INCHWORM.criterion
 
     def build(self) -> InchwormParams:
         """Build the :class:`InchwormParams`."""
@@ -338,7 +341,34 @@ class InchwormSpec(_Spec):
             selection=self.selection, anchor_fraction=self.anchor_fraction,
             anchor_count=self.anchor_count, max_step=self.max_step, reach=self.reach,
             max_phases=self.max_phases, max_corrections=self.max_corrections,
-            cycle=self.cycle, face_first=self.face_first,
+            cycle=self.cycle, face_first=self.face_first, criterion=self.criterion,
+        )  # fmt: skip
+
+
+class IntegritySpec(_Spec):
+    """``controller.integrity`` (:class:`~tetherswarm.estimation.integrity.IntegrityParams`).
+
+    The consistency test of every localization, its re-solve, and the tether strategy's
+    lost-member checks (docs/INTEGRITY.md); ``enabled: false`` turns all of it off.
+    """
+
+    enabled: Bool = True
+    alpha: Annotated[Finite, Field(gt=0.0, lt=1.0)] = _INTEGRITY.alpha
+    tests_per_run: Annotated[Int, Field(ge=1, le=10**12)] = _INTEGRITY.tests_per_run
+    gate: Annotated[Finite, Field(gt=0.0, le=1000.0)] = _INTEGRITY.gate
+    resolve: Bool = _INTEGRITY.resolve
+    lost_bound: Annotated[Finite, Field(gt=0.0)] = _INTEGRITY.lost_bound
+    recovery_steps: Annotated[Int, Field(ge=0, le=1000)] = _INTEGRITY.recovery_steps
+    goal_tolerance: Annotated[Finite, Field(gt=0.0)] = _INTEGRITY.goal_tolerance
+
+    def build(self) -> IntegrityParams | None:
+        """Build the :class:`IntegrityParams`, or None when not ``enabled``."""
+        if not self.enabled:
+            return None
+        return IntegrityParams(
+            alpha=self.alpha, tests_per_run=self.tests_per_run, gate=self.gate,
+            resolve=self.resolve, lost_bound=self.lost_bound,
+            recovery_steps=self.recovery_steps, goal_tolerance=self.goal_tolerance,
         )  # fmt: skip
 
 
@@ -357,6 +387,7 @@ class ControllerSpec(_Spec):
     prior_floor: Annotated[Finite, Field(ge=1e-3, le=1e4)] = _LOCALIZER.prior_floor
     max_iterations: Annotated[Int, Field(ge=1, le=10_000)] = _LOCALIZER.max_iterations
     inchworm: InchwormSpec = Field(default_factory=InchwormSpec)
+    integrity: IntegritySpec = Field(default_factory=IntegritySpec)
 
     def build(self) -> ControllerParams:
         """Build the :class:`ControllerParams` with its :class:`LocalizerParams`."""
@@ -373,6 +404,7 @@ class ControllerSpec(_Spec):
             localizer=localizer,
             sensor_feedback=self.sensor_feedback,
             max_sensor_corrections=self.max_sensor_corrections,
+            integrity=self.integrity.build(),
         )
 
 
