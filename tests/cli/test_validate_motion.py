@@ -56,3 +56,15 @@ def test_validate_refuses_a_robot_whose_body_lies_in_a_known_obstacle(
         "world.obstacles[0]: the robot's body (swarm.body_radius 12 mm) lies in it"
     ) in err
     assert "configurations[1]" not in err
+
+
+def test_plan_plot_draws_what_it_could_plan_when_it_refuses(
+    tmp_path: pytest.TempPathFactory, capsys: pytest.CaptureFixture[str]
+) -> None:
+    png = tmp_path / "refused.png"  # type: ignore[operator]
+    args = ["plan", "u_thin_arms", "--set", "sensors.n_sensors=12", "--plot", str(png)]
+    assert main(args) == 2  # the C4 tether needs 13 sensors
+    err = " ".join(capsys.readouterr().err.split())
+    assert "configuration C4: best connectivity point L0 needs 13 sensors, 12 available" in err
+    assert "(what could be planned; C4 refused)" in err
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

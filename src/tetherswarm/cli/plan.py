@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Annotated
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -13,11 +15,13 @@ from rich.table import Table
 from tetherswarm.cli import app
 from tetherswarm.cli.checks import FIGURE_FORMATS, check_output_file
 from tetherswarm.experiments.scenario import (
+    Setup,
     load_scenario,
     resolve_scenario_path,
 )
+from tetherswarm.errors import InfeasibleError
 from tetherswarm.planning.serialize import plan_to_dict, sensor_id
-from tetherswarm.planning.tether_plan import plan_tethers
+from tetherswarm.planning.tether_plan import candidate_table, plan_tethers
 from tetherswarm.planning.types import Plan
 
 
@@ -84,7 +88,12 @@ def plan(
     if dry_run:
         typer.echo(f"dry run: {sc.source} is valid and every option checked; nothing planned")
         return
-    result = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
+    try:
+        result = plan_tethers(setup.world.known(), setup.configurations, setup.planner)
+    except InfeasibleError as exc:
+        if plot is not None:
+            _plot_refusal(setup, plot, str(exc))
+        raise
     console = Console()
     console.print(plan_table(result))
     console.print(
@@ -101,3 +110,22 @@ def plan(
 
         save_plan_figure(result, plot, scenario=setup.name)
         console.print(f"wrote {plot}")
+
+
+def _plot_refusal(setup: Setup, plot: Path, reason: str) -> None:
+    """Draw what could be planned (the best tether per configuration), the refused one marked."""
+    from tetherswarm.geometry.shortest_path import VisibilityGraph
+    from tetherswarm.plotting.plan import save_refusal_figure  # the CLI is a leaf
+
+    world = setup.world.known()
+    params = setup.planner
+    graph = VisibilityGraph(world.region(known_only=True), clearance=params.clearance,
+                            bounds=world.bounds)  # fmt: skip
+    centroids = np.array([c.centroid for c in setup.configurations[1:]])
+    table = candidate_table(world, centroids, params, path_function=graph.path)
+    named = re.search(r"configuration C(\d+)", reason)
+    refused = int(named.group(1)) if named else None
+    save_refusal_figure(world, setup.configurations, table, refused, reason, plot,
+                        scenario=setup.name)  # fmt: skip
+    Console(stderr=True).print(f"wrote {plot} (what could be planned; C{refused} refused)"
+                               if refused is not None else f"wrote {plot}")  # fmt: skip

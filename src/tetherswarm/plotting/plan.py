@@ -7,6 +7,7 @@ configuration.
 from __future__ import annotations
 
 import os
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,10 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.patches import Polygon as PolygonPatch
 
+from tetherswarm.models.swarm import SwarmConfiguration
+from tetherswarm.planning.tether_formation import TetherCandidate
 from tetherswarm.planning.types import Plan
+from tetherswarm.world import World
 
 
 def configuration_colours(n: int) -> list[Any]:
@@ -58,52 +62,7 @@ def plot_plan(plan: Plan, ax: Axes | None = None, *, tethers: Sequence[int] | No
         ax = fig.subplots()
     world = plan.world
     xmin, ymin, xmax, ymax = world.bounds
-    ax.add_patch(
-        PolygonPatch(
-            [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)],
-            closed=True,
-            fill=False,
-            edgecolor="0.6",
-            linewidth=0.8,
-        )
-    )
-    labelled: set[bool] = set()
-    for obs in world.obstacles:
-        label = None
-        if obs.known not in labelled:
-            labelled.add(obs.known)
-            label = "obstacle (known)" if obs.known else "obstacle (unknown to the planner)"
-        ax.add_patch(
-            PolygonPatch(
-                np.asarray(obs.vertices),
-                closed=True,
-                facecolor="0.55" if obs.known else "none",
-                edgecolor="0.3",
-                hatch=None if obs.known else "//",
-                linewidth=0.8,
-                label=label,
-            )
-        )
-    ax.plot(0.0, 0.0, marker="s", color="black", markersize=9, linestyle="none",
-            label="L0 (home base)")  # fmt: skip
-    ax.annotate("L0", (0.0, 0.0), textcoords="offset points", xytext=(6, -12))
-    for k, lm in enumerate(world.landmarks):
-        ax.plot(*lm.p_GL, marker="^", color="tab:orange", markersize=10, linestyle="none",
-                label="landmarks" if k == 0 else None)  # fmt: skip
-        ax.annotate(lm.id, tuple(lm.p_GL), textcoords="offset points", xytext=(6, 6))
-    for i, c in enumerate(plan.configurations):
-        p = c.p_GR
-        ax.plot(p[:, 0], p[:, 1], ".", color="tab:blue", markersize=4,
-                label="robots (desired)" if i == 0 else None)  # fmt: skip
-        ax.annotate(
-            f"C{i}",
-            tuple(c.centroid),
-            textcoords="offset points",
-            xytext=(0, 10),
-            ha="center",
-            fontsize=8,
-            color="tab:blue",
-        )
+    _draw_world(ax, world, plan.configurations)
     chosen = range(len(plan.tethers)) if tethers is None else tethers
     colour = configuration_colours(max(1, len(plan.configurations) - 1))
     for t in chosen:
@@ -151,6 +110,109 @@ def save_plan_figure(
     prefix = f"{scenario}: " if scenario else ""
     ax.set_title(f"{prefix}tether plan, {len(plan.tethers)} tethers (dashed: intermediate), "
                  f"{plan.params.n_sensors} sensors")  # fmt: skip
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    return out
+
+def _draw_world(ax: Axes, world: World, configurations: Sequence[SwarmConfiguration]) -> None:
+    """Bounds, obstacles, home base, landmarks and the desired configurations."""
+    xmin, ymin, xmax, ymax = world.bounds
+    ax.add_patch(
+        PolygonPatch(
+            [(xmin, ymin), (xmax, ymin), (xmax, ymax), (xmin, ymax)],
+            closed=True,
+            fill=False,
+            edgecolor="0.6",
+            linewidth=0.8,
+        )
+    )
+    labelled: set[bool] = set()
+    for obs in world.obstacles:
+        label = None
+        if obs.known not in labelled:
+            labelled.add(obs.known)
+            label = "obstacle (known)" if obs.known else "obstacle (unknown to the planner)"
+        ax.add_patch(
+            PolygonPatch(
+                np.asarray(obs.vertices),
+                closed=True,
+                facecolor="0.55" if obs.known else "none",
+                edgecolor="0.3",
+                hatch=None if obs.known else "//",
+                linewidth=0.8,
+                label=label,
+            )
+        )
+    ax.plot(0.0, 0.0, marker="s", color="black", markersize=9, linestyle="none",
+            label="L0 (home base)")  # fmt: skip
+    ax.annotate("L0", (0.0, 0.0), textcoords="offset points", xytext=(6, -12))
+    for k, lm in enumerate(world.landmarks):
+        ax.plot(*lm.p_GL, marker="^", color="tab:orange", markersize=10, linestyle="none",
+                label="landmarks" if k == 0 else None)  # fmt: skip
+        ax.annotate(lm.id, tuple(lm.p_GL), textcoords="offset points", xytext=(6, 6))
+    for i, c in enumerate(configurations):
+        p = c.p_GR
+        ax.plot(p[:, 0], p[:, 1], ".", color="tab:blue", markersize=4,
+                label="robots (desired)" if i == 0 else None)  # fmt: skip
+        ax.annotate(
+            f"C{i}",
+            tuple(c.centroid),
+            textcoords="offset points",
+            xytext=(0, 10),
+            ha="center",
+            fontsize=8,
+            color="tab:blue",
+        )
+
+
+def save_refusal_figure(
+    world: World,
+    configurations: Sequence[SwarmConfiguration],
+    table: Sequence[Sequence[TetherCandidate]],
+    refused: int | None,
+    reason: str,
+    path: str | os.PathLike[str],
+    scenario: str | None = None,
+) -> Path:
+    """Draw what the planner could plan when it refused a scenario (``plan --plot``).
+
+    ``table[r]`` holds the candidate tethers to the centroid of ``C_{r+1}`` (one per
+    connectivity point, :func:`~tetherswarm.planning.tether_plan.candidate_table`); each
+    configuration gets its candidate with the fewest nodes among those whose chain holds,
+    labelled with its node count; a configuration with none is crossed out, and the
+    configuration ``refused`` (the one the refusal names) is circled in red.
+    """
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig = Figure(figsize=(12, 6))
+    ax = fig.subplots()
+    _draw_world(ax, world, configurations)
+    colour = configuration_colours(max(1, len(table)))
+    for r, row in enumerate(table):
+        i = r + 1
+        ok = [c for c in row if c.geometric_ok]
+        centroid = configurations[i].centroid
+        if not ok:
+            ax.plot(*centroid, marker="x", color="tab:red", markersize=12, linestyle="none")
+            continue
+        best = min(ok, key=lambda c: (c.n_nodes, c.cost))
+        ax.plot(best.path[:, 0], best.path[:, 1], "-", color=colour[r], linewidth=1.0,
+                label=f"C{i} → {best.connectivity_point}: {best.n_nodes} nodes")  # fmt: skip
+        ax.plot(best.p_GN[:, 0], best.p_GN[:, 1], "o", color=colour[r], markersize=5)
+    if refused is not None and 0 <= refused < len(configurations):
+        c = configurations[refused].centroid
+        ax.plot(*c, marker="o", markersize=28, markerfacecolor="none", markeredgecolor="tab:red",
+                markeredgewidth=2.0, linestyle="none", label=f"C{refused}: refused")  # fmt: skip
+    xmin, ymin, xmax, ymax = world.bounds
+    ax.set_aspect("equal")
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    ax.set_xlabel("x [mm]")
+    ax.set_ylabel("y [mm]")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    prefix = f"{scenario}: " if scenario else ""
+    title = f"{prefix}no plan: {reason}"
+    ax.set_title("\n".join(textwrap.wrap(title, 110)), fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
     return out
