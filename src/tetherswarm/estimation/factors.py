@@ -487,6 +487,11 @@ def robust_cost(r: FloatArray, n_meas: int, k: float | None) -> float:
     return float(rho.sum()) + 0.5 * float(rest @ rest)
 
 
+#: Largest dense normal-equations product ``rows * n_var^2`` (multiply-adds) formed densely;
+#: beyond it the sparse product is faster (it costs ~25 per row instead of n_var^2).
+DENSE_PRODUCT_LIMIT = 10_000_000
+
+
 def normal_equations(
     r: FloatArray,
     rows: IntArray,
@@ -497,15 +502,19 @@ def normal_equations(
     dense: bool,
     pattern: Pattern | None = None,
 ) -> tuple[FloatArray | sp.csc_matrix, FloatArray]:
-    """``H = J^T diag(w) J`` and ``g = J^T diag(w) r``.
+    """``H = J^T diag(w) J`` and ``g = J^T diag(w) r``; ``dense``: ``H`` as a dense array.
 
-    With the problem's ``pattern`` (same ``rows, cols``) the sparse Jacobian is laid out
-    from its cached CSR structure instead of being converted from triplets (same matrix).
+    A small product (``rows * n_var^2`` at most :data:`DENSE_PRODUCT_LIMIT`) is formed
+    densely; larger ones as a sparse product (a reading's rows have at most five nonzeros,
+    so ~25 operations per row where the dense product costs ``n_var^2``), densified if
+    ``dense``. With the problem's ``pattern`` (same ``rows, cols``) the sparse Jacobian is
+    laid out from its cached CSR structure instead of being converted from triplets (same
+    matrix).
     """
     sw = np.sqrt(w)
     v = vals * sw[rows]
     rw = r * sw
-    if dense:
+    if dense and len(r) * n_var * n_var <= DENSE_PRODUCT_LIMIT:
         J = np.zeros((len(r), n_var))
         J[rows, cols] = v
         return J.T @ J, J.T @ rw
@@ -516,6 +525,8 @@ def normal_equations(
         Js.has_canonical_format = True
     else:
         Js = sp.csr_matrix((v, (rows, cols)), shape=(len(r), n_var))
+    if dense:
+        return np.asarray((Js.T @ Js).toarray()), np.asarray(Js.T @ rw)
     H = (Js.T @ Js).tocsc()
     return H, Js.T @ rw
 
