@@ -7,7 +7,7 @@ the simulator; a prior of truth + ``N(0, diag(15^2, 15^2, 0.1^2))``). For each s
 - ``ours``: ``solver.solve`` of the joint problem alone (no marginal covariances), wall and
   process CPU;
 - ``gtsam``: GTSAM's Levenberg-Marquardt on the same factors (``bench_localization.gtsam_solve``,
-  optimizer wall time only, as GTSAM's own number), and both optima's cost under GTSAM's error;
+  optimizer only, wall and process CPU), and both optima's cost under GTSAM's error;
 - ``marginals``: ``solver.marginal_blocks`` of the optimum's information (every member's 3x3
   block) — banded Takahashi within the band budget, the supernodal selected inverse beyond it.
 
@@ -59,6 +59,7 @@ def spread(v: list[float]) -> str:
 
 
 def main() -> None:
+    import bench_localization
     from bench_localization import grid_team, gtsam_error, gtsam_solve
 
     from tetherswarm.estimation.solver import marginal_blocks
@@ -73,8 +74,8 @@ def main() -> None:
     rows = []
     for n in a.sizes:
         meas, prior, _, world, sensing = grid_team(n)
-        res: dict[str, list[float]] = {"ours": [], "ours_cpu": [], "gtsam": [], "marg": [],
-                                       "marg_cpu": []}  # fmt: skip
+        res: dict[str, list[float]] = {"ours": [], "ours_cpu": [], "gtsam": [], "gtsam_cpu": [],
+                                       "marg": [], "marg_cpu": []}  # fmt: skip
         sol = layout = Xg = graph = None
         for _ in range(a.repeats):
             w, c, sol, layout = ours(meas, prior, world, sensing)
@@ -82,24 +83,28 @@ def main() -> None:
             res["ours_cpu"].append(c)
             Xg, graph, tg = gtsam_solve(meas, prior, sensing, LocalizerParams(method="joint"))
             res["gtsam"].append(tg)
+            res["gtsam_cpu"].append(bench_localization.GTSAM_LAST_CPU_S)
             w0, c0 = time.perf_counter(), time.process_time()
             marginal_blocks(sol.info, layout.pose_cols)
             res["marg"].append(time.perf_counter() - w0)
             res["marg_cpu"].append(time.process_time() - c0)
         cost_ours, cost_g = gtsam_error(graph, sol.X), gtsam_error(graph, Xg)
         ratio = [o / g for o, g in zip(res["ours"], res["gtsam"], strict=True)]
+        ratio_cpu = [o / g for o, g in zip(res["ours_cpu"], res["gtsam_cpu"], strict=True)]
         rows.append({"n": n, **{k: float(np.median(v)) for k, v in res.items()}})
         print(f"n={n:6d} ({len(meas)} readings, {sol.iterations} LM iterations): ours "
               f"{spread(res['ours'])} (CPU {spread(res['ours_cpu'])}); GTSAM "
-              f"{spread(res['gtsam'])}; ours/GTSAM {np.median(ratio):.2f} [{min(ratio):.2f}, "
-              f"{max(ratio):.2f}]; cost ours {cost_ours:.4f} GTSAM {cost_g:.4f} (rel. diff "
+              f"{spread(res['gtsam'])} (CPU {spread(res['gtsam_cpu'])}); ours/GTSAM wall "
+              f"{np.median(ratio):.2f} [{min(ratio):.2f}, {max(ratio):.2f}], CPU "
+              f"{np.median(ratio_cpu):.2f} [{min(ratio_cpu):.2f}, {max(ratio_cpu):.2f}]; cost "
+              f"ours {cost_ours:.4f} GTSAM {cost_g:.4f} (rel. diff "
               f"{(cost_ours - cost_g) / abs(cost_g):+.1e}); marginals {spread(res['marg'])} "
               f"(CPU {spread(res['marg_cpu'])})", flush=True)  # fmt: skip
     for r0, r1 in itertools.pairwise(rows):
         k = math.log(r1["n"] / r0["n"])
         print(f"exponent {r0['n']}->{r1['n']}: " + "  ".join(
             f"{key} {math.log(r1[key] / r0[key]) / k:.2f}"
-            for key in ("ours", "ours_cpu", "gtsam", "marg", "marg_cpu")))  # fmt: skip
+            for key in ("ours", "ours_cpu", "gtsam", "gtsam_cpu", "marg", "marg_cpu")))  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -50,6 +50,10 @@ def grid_team(n: int, seed: int = 0):
     return meas, Belief(Xp, cov, np.full(n, 100.0)), X, world, sensing
 
 
+#: Process CPU seconds of the last :func:`gtsam_solve` optimizer run (all its threads).
+GTSAM_LAST_CPU_S = float("nan")
+
+
 def gtsam_solve(meas, prior: Belief, sensing: SensingModel, params: LocalizerParams):
     """The joint problem in GTSAM; returns (X (n, 3), graph, values-builder, seconds)."""
     import gtsam
@@ -84,9 +88,11 @@ def gtsam_solve(meas, prior: Belief, sensing: SensingModel, params: LocalizerPar
     lm_params.setRelativeErrorTol(1e-10)
     lm_params.setAbsoluteErrorTol(1e-10)
     lm_params.setMaxIterations(params.max_iterations)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     result = gtsam.LevenbergMarquardtOptimizer(graph, init, lm_params).optimize()
     seconds = time.perf_counter() - t0
+    global GTSAM_LAST_CPU_S
+    GTSAM_LAST_CPU_S = time.process_time() - c0
     X = np.array([[result.atPose2(k).x(), result.atPose2(k).y(), result.atPose2(k).theta()]
                   for k in range(n)])  # fmt: skip
     return X, graph, seconds
