@@ -15,6 +15,7 @@ factor; :func:`factor_solve` solves one SPD system.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,6 +140,9 @@ class _Supernodal:
     def __init__(self, groups: IntArray) -> None:
         self.groups = groups
         self.symbolic: Symbolic | None = None
+        #: Whether the band of this pattern is known to exceed the budget (then the LM
+        #: steps skip building it again).
+        self.band_too_wide = False
 
     def solve(self, H: sp.csc_matrix, g: FloatArray, shift: FloatArray) -> FloatArray:
         if self.symbolic is None or self.symbolic.n != H.shape[0]:
@@ -277,7 +281,7 @@ def solve(
     huber_threshold: float | None = None,
     tolerance: float = 1e-10,
     motion: MotionPrior | None = None,
-    joint: JointPrior | None = None,
+    joint: JointPrior | Sequence[JointPrior] | None = None,
 ) -> Solution:
     """Levenberg-Marquardt from ``X0 (m, 3)``, ``Q0 (k, 2)`` on the whitened problem.
 
@@ -290,8 +294,8 @@ def solve(
     motion : MotionPrior, optional
         Exact motion priors; their start poses (columns ``layout.start_cols``) start at
         their prior means.
-    joint : JointPrior, optional
-        A Gaussian over several poses (and start poses) at once.
+    joint : JointPrior or sequence of JointPrior, optional
+        A Gaussian over several poses (and start poses) at once, or several such.
     max_iterations : int
         Cap on linearisations.
     huber_threshold : float or None
@@ -342,9 +346,11 @@ def solve(
         dH = np.maximum(dH, 1e-12 * max(float(dH.max()), 1.0))
         band = None
         red = _Reduced(H, g, layout, motion) if motion is not None and private else None
-        if not dense and red is None:
+        if not dense and red is None and not (chol is not None and chol.band_too_wide):
             band = BandSystem(H, perm)
             perm = band.perm  # the pattern is the same at every iteration
+            if chol is not None:
+                chol.band_too_wide = not band.ok
         accepted = False
         for _ in range(12):
             if red is not None:
@@ -353,8 +359,11 @@ def solve(
                 if isinstance(Hr, np.ndarray):
                     dk = -factor_solve(Hr + np.diag(shift), gr)
                 else:
-                    band = BandSystem(Hr, perm)
-                    perm = band.perm
+                    if chol is None or not chol.band_too_wide:
+                        band = BandSystem(Hr, perm)
+                        perm = band.perm
+                        if chol is not None:
+                            chol.band_too_wide = not band.ok
                     dk = -_sparse_step(Hr, gr, shift, band, chol)
                 delta = red.back(dk, Ci)
             elif dense:

@@ -11,7 +11,8 @@ separates, recursively; the factor then only fills within the separators' fronts
 
 :class:`Symbolic` holds the ordering and the structure (which depend on the sparsity
 pattern only, so an LM solve computes them once); :class:`Factor` is the numeric factor
-``H[p][:, p] = L L^T`` computed front by front (multifrontal, dense BLAS-3 per supernode),
+``H[p][:, p] = L L^T`` computed front by front (multifrontal, dense BLAS-3 per supernode,
+fronts kept as lower triangles),
 with :meth:`Factor.solve` and :meth:`Factor.diagonal_blocks`, the diagonal blocks of
 ``H^-1`` by the Takahashi recurrence on the factor's own structure:
 ``Z_SJ = -Z_SS L_SJ L_JJ^-1``, ``Z_JJ = (L_JJ L_JJ^T)^-1 - (L_SJ L_JJ^-1)^T Z_SJ``, where
@@ -22,12 +23,13 @@ ancestors, so only the entries of ``H^-1`` on the factor's structure are ever fo
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import cholesky, solve_triangular
+from scipy.linalg.blas import dsyrk
 from scipy.sparse.csgraph import connected_components, shortest_path
 
 FloatArray = NDArray[np.float64]
@@ -103,6 +105,8 @@ class Symbolic:
     start: IntArray
     below: list[IntArray]
     children: list[list[int]]
+    #: The last pattern permuted (:meth:`permuted`): its indptr, indices, and the gather.
+    _cache: list[IntArray] = field(default_factory=list, repr=False)
 
     @staticmethod
     def analyse(H: sp.spmatrix, groups: ArrayLike | None = None) -> Symbolic:
@@ -147,6 +151,22 @@ class Symbolic:
                 children[int(owner[b[0]])].append(s)
         return Symbolic(n, perm, iperm, start_a, below, children)
 
+    def permuted(self, H: sp.spmatrix) -> sp.csc_matrix:
+        """``H[perm][:, perm]`` as sorted CSC; for the pattern seen last, by one gather."""
+        Hc = sp.csc_matrix(H)
+        cache = self._cache
+        if cache and np.array_equal(cache[0], Hc.indptr) and np.array_equal(cache[1], Hc.indices):
+            _, _, gather, indptr, indices = cache
+        else:
+            tag = sp.csc_matrix((np.arange(1.0, Hc.nnz + 1.0), Hc.indices, Hc.indptr),
+                                shape=Hc.shape)  # fmt: skip
+            tp = sp.csc_matrix(tag[self.perm][:, self.perm])
+            tp.sort_indices()
+            gather = tp.data.astype(np.int64) - 1  # (1-based: no entry is an explicit zero)
+            indptr, indices = tp.indptr.copy(), tp.indices.copy()
+            cache[:] = [Hc.indptr.copy(), Hc.indices.copy(), gather, indptr, indices]
+        return sp.csc_matrix((Hc.data[gather], indices, indptr), shape=Hc.shape)
+
     @property
     def n_supernodes(self) -> int:
         """Number of supernodes (dense fronts)."""
@@ -168,8 +188,7 @@ class Factor:
     def __init__(self, H: sp.spmatrix, symbolic: Symbolic, shift: FloatArray | None = None) -> None:
         sym = symbolic
         self.sym = sym
-        Hp = sp.csc_matrix(sp.csc_matrix(H)[sym.perm][:, sym.perm])
-        Hp.sort_indices()
+        Hp = sym.permuted(H)
         diag_shift = None if shift is None else np.asarray(shift, dtype=float)[sym.perm]
         pos = np.zeros(sym.n, dtype=np.int64)
         self.L: list[FloatArray] = []
@@ -189,10 +208,10 @@ class Factor:
             F[pos[ri[keep]], ci[keep]] = Hp.data[lo:hi][keep]
             if diag_shift is not None:
                 F[np.arange(nj), np.arange(nj)] += diag_shift[j0:j1]
+            flat = F.reshape(-1)
             for c in sym.children[s]:
-                bc = sym.below[c]
-                pc = pos[bc]
-                F[np.ix_(pc, pc)] += update.pop(c)
+                pc = pos[sym.below[c]]
+                flat[(pc[:, None] * r + pc[None, :]).reshape(-1)] += update.pop(c).reshape(-1)
             try:
                 L_JJ = cholesky(F[:nj, :nj], lower=True, check_finite=False)
             except np.linalg.LinAlgError:
@@ -201,9 +220,9 @@ class Factor:
                 raise np.linalg.LinAlgError(str(exc)) from exc
             if len(b):
                 L_SJ = solve_triangular(L_JJ, F[nj:, :nj].T, lower=True, check_finite=False).T
-                U = F[nj:, nj:]
-                U -= L_SJ @ L_SJ.T
-                update[s] = U
+                # Only the lower triangle of a front is ever read (potrf, the block below).
+                U = dsyrk(-1.0, L_SJ, beta=1.0, c=F[nj:, nj:], lower=1)
+                update[s] = np.ascontiguousarray(U)
                 self.L.append(np.vstack([L_JJ, L_SJ]))
             else:
                 self.L.append(L_JJ)
