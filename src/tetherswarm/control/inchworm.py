@@ -52,7 +52,7 @@ from tetherswarm.estimation.belief import Belief
 from tetherswarm.estimation.localization import localize
 from tetherswarm.estimation.metrics import estimated_motion_error
 from tetherswarm.geometry.se2 import wrap_angle
-from tetherswarm.interface.observer import RunObserver
+from tetherswarm.interface.observer import RunObserver, Tags
 from tetherswarm.interface.swarm_io import Commands, Measurements, SwarmIO
 from tetherswarm.models.motion import MotionModel, command_to
 from tetherswarm.models.sensing import SensingModel
@@ -586,6 +586,7 @@ def _phase(
     if not moving.any():
         return moving, reached
     members = robots[moving]
+    tags = Tags(stage, configuration)  # no tether: no connectivity point, no chain
     if iw.face_first and stage == "initial":
         X = team.belief.X_GM
         turn, _ = command_to(X[members], p_end[moving])
@@ -595,10 +596,11 @@ def _phase(
         big = (np.abs(turn) > PRE_TURN_MIN) & (gap.min(axis=1) > MIN_SEPARATION)
         if big.any():
             team.execute(Commands(members[big], turn[big], np.zeros(int(big.sum())),
-                                  stage=stage, configuration=configuration))  # fmt: skip
+                                  stage=stage, configuration=configuration), tags)  # fmt: skip
             _localize(team)
     turn, distance = command_to(team.belief.X_GM[members], p_end[moving])
-    team.execute(Commands(members, turn, distance, stage=stage, configuration=configuration))
+    team.execute(Commands(members, turn, distance, stage=stage, configuration=configuration),
+                 tags)
     _localize(team)
     return moving, reached
 
