@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from shapely.geometry import Point, Polygon
 
+from tetherswarm import registry
 from tetherswarm.cli import main
 from tetherswarm.errors import InfeasibleError
 from tetherswarm.experiments.generalization import (
@@ -137,6 +138,7 @@ def test_a_trial_runs_every_strategy_and_counts_contacts() -> None:
     by = {(r.strategy, r.configuration): r.metrics for r in rows}
     assert by[("world", None)]["refused"] == 0.0
     assert STRATEGIES == ("tether", "open-loop", "inchworm")
+    assert set(STRATEGIES) <= set(registry.names("strategy"))  # run by their registry names
     for name in STRATEGIES:
         run = by[(label(name), None)]
         assert run["failed"] in (0.0, 1.0)

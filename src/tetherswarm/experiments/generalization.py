@@ -57,8 +57,9 @@ from tetherswarm.experiments.worlds import (
 
 #: Worlds of a study run unless ``--runs`` says otherwise.
 DEFAULT_RUNS = 200
-#: Strategies of the study, by their registry names; a strategy's rows are labelled with
-#: its name, ``-`` written ``_`` (:func:`label`).
+#: Strategies of the study, by their names in the strategy registry (``run_scenario``
+#: dispatches on them); a strategy's rows are labelled with its name, ``-`` written ``_``
+#: (:func:`label`).
 STRATEGIES = ("tether", "open-loop", "inchworm")
 #: Per-run comparisons ``A_vs_B`` (row labels): the ratio of their ``p_m``.
 PAIRS = (("tether", "open_loop"), ("inchworm", "open_loop"), ("inchworm", "tether"))
