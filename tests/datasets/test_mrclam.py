@@ -26,6 +26,7 @@ from tetherswarm.estimation.recorded import (
     RecordedNoise,
     dead_reckoning,
     filter_causal,
+    filter_paper,
     integrate_odometry,
     make_epochs,
     measurement_model,
@@ -275,6 +276,26 @@ def test_smoother_beats_filter_beats_dead_reckoning_with_honest_bounds(estimated
         assert 0.85 <= np.mean([r["coverage95"] for r in rows]) <= 1.0
     # Rejected readings are about the synthetic outlier and misread rate, not many more.
     assert 0.005 < np.mean(smoothed.weights < 0.5) < 0.08
+
+
+def test_paper_estimator_on_the_epochs_localizes_the_team(estimated) -> None:
+    # Appendix B per epoch, from its own propagated estimate: far better than dead reckoning,
+    # not as good as the joint filter (it fuses each epoch's readings with a per-member
+    # prior, without the cross-correlations and bias states the joint filter keeps).
+    log, noise, _, ep, causal, _ = estimated
+    truth = truth_at(log, ep.t)
+    t_eval = log.t_start + 60.0
+    paper = filter_paper(ep, noise)
+    dr = score(ep.t, truth, dead_reckoning(ep), None, t_eval)
+    pr = score(ep.t, truth, paper.x, paper.P, t_eval)
+    c = score(ep.t, truth, causal.x, causal.P, t_eval)
+    for a, b, j in zip(dr, pr, c, strict=True):
+        assert b["rmse_position_mm"] < 0.15 * a["rmse_position_mm"]
+        assert b["rmse_position_mm"] > j["rmse_position_mm"]
+        assert 0.0 <= b["invalid_bound_fraction"] < 0.5
+    # It has no bias states: those blocks stay zero; no gate: every reading is used.
+    assert np.all(paper.x[..., 3:] == 0.0) and np.all(paper.P[..., 3:, :] == 0.0)
+    assert np.all(paper.weights == 1.0)
 
 
 def test_estimators_never_read_the_ground_truth(estimated) -> None:

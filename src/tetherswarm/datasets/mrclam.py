@@ -314,8 +314,9 @@ class SyntheticParams:
     range_sigma_slope * r`` [mm], bearing sigma ``bearing_sigma`` [rad] plus a per-robot
     bias ``bearing_bias``; the range is stretched by ``1 + c2 b^2`` with ``c2 =
     range_scale_bearing`` and ``b`` the true bearing (the lens effect of the real
-    cameras) and by ``1 + observer_range_scale[i]`` for observer ``i``; ``outlier_fraction`` of the readings get a uniform range; a
-    ``misread_fraction`` of barcodes are replaced by a random barcode (a subject's or none).
+    cameras) and by ``1 + observer_range_scale[i]`` for observer ``i``;
+    ``outlier_fraction`` of the readings get a uniform range; a ``misread_fraction`` of
+    barcodes are replaced by a random barcode (a subject's or none).
     Lengths in mm, times in s.
     """
 

@@ -168,7 +168,8 @@ class RecordedNoise:
         bb = np.where(robot, self.robot_bearing_sigma, self.bearing_sigma)
         bs = np.asarray(self.subject_bearing_sigma, dtype=float)[subject - 1]
         k = self.reading_inflation
-        fr = fb = 1.0
+        fr: FloatArray | float = 1.0
+        fb: FloatArray | float = 1.0
         if observer is not None:
             fr = np.asarray(self.observer_range_sigma, dtype=float)[observer]
             fb = np.asarray(self.observer_bearing_sigma, dtype=float)[observer]
@@ -858,3 +859,104 @@ def smooth(
     for i in range(R):
         P[:, i] = S[:, i * NX:(i + 1) * NX, i * NX:(i + 1) * NX]
     return RecordedEstimate(x, P, w)
+
+
+# --- the paper's estimator on the same epochs -------------------------------------------------
+def filter_paper(ep: Epochs, noise: RecordedNoise, *, gate: float | None = None,
+                 robust: bool = False) -> RecordedEstimate:
+    """Appendix B's estimator (:func:`~tetherswarm.estimation.paper.localize_paper`) per epoch.
+
+    Its preliminary estimate is its own previous estimate propagated by the odometry with
+    the motion factors' covariance (x, y, theta only: Appendix B has no bias states); the
+    epoch's readings, with the calibrated range scales, offsets and bearing biases removed,
+    are its distance-bearing readings, with one sigma per epoch (the median of the readings'
+    calibrated sigmas at their ranges: its model has a constant sigma). ``gate``: drop
+    readings whose squared normalised innovation against the preliminary estimate (marginal
+    covariances) exceeds it (None: none dropped, as Appendix B; with a gate, an estimate
+    that became overconfident rejects every later reading and never recovers: measured on a
+    synthetic log, errors of metres). ``robust``: the estimator's own Huber loss. The
+    members read or seen at the epoch are re-estimated; the others keep their propagated
+    estimate. ``P`` holds the estimator's reported covariances as they are (its bias-state
+    blocks zero), which need not be positive definite.
+    """
+    from tetherswarm.estimation.belief import Belief
+    from tetherswarm.estimation.paper import localize_paper
+    from tetherswarm.estimation.types import LocalizerParams
+    from tetherswarm.interface.swarm_io import Measurements
+    from tetherswarm.models.sensing import SensingModel
+    from tetherswarm.world import Landmark, World
+
+    N, R = ep.n_epochs, ep.n_robots
+    span = float(np.max(np.abs(ep.p_GL))) + 1e5 if len(ep.p_GL) else 1e5
+    world = World.create((-span, -span, span, span), tuple(
+        Landmark(f"L{j + 1}", np.asarray(p, dtype=float)) for j, p in enumerate(ep.p_GL)))
+    params = LocalizerParams(method="paper", robust=robust)
+    x0, p0 = _prior(ep, noise)
+    X = x0[:, :3].copy()
+    P = np.array([np.diag(p0[i, :3]) for i in range(R)])
+    xs = np.zeros((N, R, NX))
+    Ps = np.zeros((N, R, NX, NX))
+    weights = np.zeros(len(ep.k))
+    var = motion_variances(ep, noise)
+    dts = np.diff(ep.t)
+    starts = np.searchsorted(ep.k, np.arange(N + 1))
+    c1, c2, c4 = noise.range_scale_bearing
+    d1, d3 = noise.bearing_distortion
+    for k in range(N):
+        if k > 0:
+            x5 = np.zeros((R, NX))
+            x5[:, :3] = X
+            xn, F = predict_motion(x5, ep.delta[k - 1], dts[k - 1], np.zeros((R, 2)))
+            F3 = F[:, :3, :3]
+            c, s = np.cos(X[:, 2]), np.sin(X[:, 2])
+            vx, vy, vt = var[k - 1].T
+            Q = np.zeros((R, 3, 3))
+            Q[:, 0, 0] = c * c * vx + s * s * vy
+            Q[:, 1, 1] = s * s * vx + c * c * vy
+            Q[:, 0, 1] = Q[:, 1, 0] = c * s * (vx - vy)
+            Q[:, 2, 2] = vt
+            X = xn[:, :3]
+            P = F3 @ P @ F3.transpose(0, 2, 1) + Q
+        a, b = starts[k], starts[k + 1]
+        if b > a:
+            rows = np.arange(a, b)
+            xe = np.zeros((R, NX))
+            xe[:, :3] = X
+            ii, jj = ep.observer[rows], ep.subject_robot[rows]
+            rob = jj >= 0
+            res, Jo, Js, sig = _reading_terms(ep, rows, xe[ii], xe[np.where(rob, jj, 0)], noise)
+            S = np.einsum("mai,mij,mbj->mab", Jo[:, :, :3], P[ii], Jo[:, :, :3]) + np.eye(2)
+            S[rob] += np.einsum("mai,mij,mbj->mab", Js[rob][:, :, :3], P[jj[rob]],
+                                Js[rob][:, :, :3])
+            d2 = np.einsum("ma,ma->m", res, np.linalg.solve(S, res[..., None])[..., 0])
+            ok = d2 <= (np.inf if gate is None else gate)
+            weights[a:b] = ok
+            if ok.any():
+                zr, zb, subj = ep.z[rows, 0], ep.z[rows, 1], ep.subject[rows]
+                scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[ii]
+                         + np.asarray(noise.subject_range_scale)[subj - 1]
+                         + c1 * zb + c2 * zb**2 + c4 * zb**4)
+                bias = (np.asarray(noise.bearing_bias, dtype=float)[ii]
+                        + np.asarray(noise.subject_bearing_bias, dtype=float)[subj - 1]
+                        + d1 * zb + d3 * zb**3)
+                rc = (zr - noise.range_offset) / scale
+                bc = wrap_angle(zb - bias)
+                sensing = SensingModel(
+                    sensing_range=1e9, var_distance=float(np.median(sig[ok, 0]) ** 2),
+                    var_bearing_deg2=float(np.rad2deg(np.median(sig[ok, 1])) ** 2))
+                ro, lo = ok & rob, ok & ~rob
+                meas = Measurements.from_arrays(
+                    ii[ro] + 1, jj[ro] + 1, rc[ro], bc[ro],
+                    ii[lo] + 1, ep.landmark[rows][lo], rc[lo], bc[lo])
+                # Member 0 is the paper's home base: none here, so it never takes part.
+                prior = Belief(np.vstack([np.zeros((1, 3)), X]),
+                               np.concatenate([np.zeros((1, 3, 3)), P]), np.zeros(R + 1))
+                members = np.unique(np.concatenate([ii[ok], jj[ro]])) + 1
+                est = localize_paper(meas, prior, world, sensing, params, members)
+                upd = members - 1
+                X[upd] = est.X_GM[members]
+                P[upd] = est.cov[members]
+        X[:, 2] = wrap_angle(X[:, 2])
+        xs[k, :, :3] = X
+        Ps[k, :, :3, :3] = P
+    return RecordedEstimate(xs, Ps, weights)

@@ -8,10 +8,10 @@ The experiment layer is the only one that reads the run's ground truth. It uses 
 - **scoring** (:func:`score`): every figure is computed on the rest of the run.
 
 The estimators (:mod:`tetherswarm.estimation.recorded`) see only odometry, readings, the
-landmark map and the initial poses. :func:`run_mrclam` runs dead reckoning, the causal joint
-filter and the smoother with all landmarks known, then the one-landmark question (each
-landmark in turn the only one whose readings are kept; robots reach it through each other's
-readings) and returns a JSON-serialisable summary.
+landmark map and the initial poses. :func:`run_mrclam` runs dead reckoning, the paper's
+estimator per epoch, the causal joint filter and the smoother with all landmarks known, then
+the one-landmark question (each landmark in turn the only one whose readings are kept; robots
+reach it through each other's readings) and returns a JSON-serialisable summary.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ from tetherswarm.estimation.recorded import (
     RecordedNoise,
     dead_reckoning,
     filter_causal,
+    filter_paper,
     make_epochs,
     relative,
     smooth,
@@ -503,12 +504,20 @@ def score(
             "error_end_mm": float(en[-1]),
             "nees_position": None,
             "coverage95": None,
+            "invalid_bound_fraction": None,
+            "nees_position_median": None,
         }
         if P is not None:
+            # A position covariance that is not positive definite is no bound: its epoch
+            # counts as not covered and is left out of the NEES mean.
             Pp = P[ev, i, :2, :2]
-            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(Pp), e)
-            row["nees_position"] = float(np.mean(nees))
-            row["coverage95"] = float(np.mean(nees <= CHI2_2_95))
+            pd = np.linalg.eigvalsh(0.5 * (Pp + Pp.transpose(0, 2, 1)))[:, 0] > 0.0
+            Pv = np.where(pd[:, None, None], Pp, np.eye(2))
+            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(Pv), e)
+            row["nees_position"] = float(np.mean(nees[pd])) if pd.any() else None
+            row["nees_position_median"] = float(np.median(nees[pd])) if pd.any() else None
+            row["coverage95"] = float(np.mean(pd & (nees <= CHI2_2_95)))
+            row["invalid_bound_fraction"] = float(np.mean(~pd))
         out.append(row)
     return out
 
@@ -589,6 +598,8 @@ def run_mrclam(data: str | Path | MrclamLog, options: MrclamOptions | None = Non
         return v
 
     estimates["dead_reckoning"] = (timed("dead_reckoning", lambda: dead_reckoning(ep)), None)
+    pp: RecordedEstimate = timed("paper", lambda: filter_paper(ep, noise))
+    estimates["paper"] = (pp.x, pp.P)
     causal: RecordedEstimate = timed("joint_causal", lambda: filter_causal(ep, noise))
     estimates["joint_causal"] = (causal.x, causal.P)
     sm: RecordedEstimate = timed("joint_smoother",
@@ -630,7 +641,7 @@ def run_mrclam(data: str | Path | MrclamLog, options: MrclamOptions | None = Non
             "sigma_bearing_rad": sensing.sigma_bearing,
             "sensing_range_mm": sensing.sensing_range,
         },
-        "paper": "not run on recorded data (see docs/MRCLAM.md)",
+        "paper": "all landmarks only: Appendix B per epoch (estimation.recorded.filter_paper)",
         "all_landmarks": results,
         "one_landmark": sweep,
         "seconds": timings | {"total": round(time.perf_counter() - t_begin, 2)},
@@ -648,7 +659,7 @@ def write_summary(run: MrclamRun, out: Path) -> Path:
 
 
 
-ESTIMATOR_ROWS = ("dead_reckoning", "joint_causal", "joint_smoother")
+ESTIMATOR_ROWS = ("dead_reckoning", "paper", "joint_causal", "joint_smoother")
 
 
 def format_table(summary: dict[str, Any]) -> str:
@@ -657,7 +668,7 @@ def format_table(summary: dict[str, Any]) -> str:
              f"{summary['duration_s']:.0f} s, {summary['epochs']} epochs of "
              f"{summary['step_s']} s, {summary['readings']} readings"]
     head = (f"{'estimator':<16}{'robot':>6}{'RMSE mm':>9}{'head rad':>9}{'e60 mm':>8}"
-            f"{'e300 mm':>9}{'end mm':>8}{'NEES':>7}{'cov95':>7}")
+            f"{'e300 mm':>9}{'end mm':>8}{'NEES':>9}{'median':>7}{'cov95':>7}{'bad P':>7}")
 
     def fmt(v: float | None, spec: str) -> str:
         return format("-", f">{spec.split('.')[0]}") if v is None else format(v, spec)
@@ -672,7 +683,8 @@ def format_table(summary: dict[str, Any]) -> str:
                     f"{name:<16}{who:>6}{fmt(r['rmse_position_mm'], '9.1f')}"
                     f"{fmt(r['rmse_heading_rad'], '9.3f')}{fmt(r['error_60s_mm'], '8.0f')}"
                     f"{fmt(r['error_300s_mm'], '9.0f')}{fmt(r['error_end_mm'], '8.0f')}"
-                    f"{fmt(r['nees_position'], '7.2f')}{fmt(r['coverage95'], '7.3f')}")
+                    f"{fmt(r['nees_position'], '9.3g')}{fmt(r['nees_position_median'], '7.2f')}"
+                    f"{fmt(r['coverage95'], '7.3f')}{fmt(r['invalid_bound_fraction'], '7.3f')}")
 
     block("all 15 landmarks known", summary["all_landmarks"])
     if summary["one_landmark"]:
