@@ -62,6 +62,7 @@ _ENTRIES: dict[str, dict[str, Any]] = {
         "a1-nodes": "tetherswarm.experiments.studies:A1_NODES",
         "inchworm": "tetherswarm.experiments.studies:INCHWORM",
         "faults": "tetherswarm.experiments.faults:FAULTS",
+        "generalization": "tetherswarm.experiments.generalization:GENERALIZATION",
     },
 }
 

@@ -17,6 +17,10 @@ def test_experiment_help_names_faults_and_calibrate(capsys) -> None:
     assert main(["experiment", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
     assert "faults" in text and "calibrate" in text
+    from tetherswarm import registry
+
+    for name in ("generalization", "inchworm", *registry.names("study")):
+        assert name in text, name
 
 
 def test_shell_completion_script_is_available(capsys) -> None:

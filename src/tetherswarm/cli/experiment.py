@@ -86,8 +86,8 @@ def experiment(
     name: Annotated[
         str,
         typer.Argument(
-            help="fig8, fig11, fig16, table1, a1-length, a1-landmark, a1-nodes, faults, "
-            "calibrate, mrclam (--data DIR), or a study another module registered."
+            help=", ".join(registry.names("study"))
+            + ", calibrate, mrclam (--data DIR), or a study another module registered."
         ),
     ],
     runs: Annotated[

@@ -46,7 +46,7 @@ from tetherswarm.control.log import INTEGRITY_EVENTS
 from tetherswarm.errors import TetherswarmError
 from tetherswarm.experiments.monte_carlo import Prepared, Study, StudyOptions, fresh_generator
 from tetherswarm.experiments.store import Row, StoredRow
-from tetherswarm.experiments.studies import STUDIES, content_hash, paired_difference, register
+from tetherswarm.experiments.studies import content_hash, paired_difference, register
 from tetherswarm.experiments.worlds import (
     DEFAULT_SEED,
     GeneratedWorld,
@@ -273,14 +273,13 @@ def export_world(options: StudyOptions, index: int, out: str | Path) -> Path:
     return path
 
 
-if "generalization" not in STUDIES:
-    register(
-        Study(
-            name="generalization",
-            title="Generalization: tether, open loop and inchworm on generated obstacle worlds",
-            trial=trial_generalization,
-            prepare=_prepare,
-            extras=_extras,
-            module=__name__,
-        )
+GENERALIZATION = register(
+    Study(
+        name="generalization",
+        title="Generalization: tether, open loop and inchworm on generated obstacle worlds",
+        trial=trial_generalization,
+        prepare=_prepare,
+        extras=_extras,
+        module=__name__,
     )
+)
