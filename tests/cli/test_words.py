@@ -23,9 +23,12 @@ def test_experiment_help_names_faults_and_calibrate(capsys) -> None:
         assert name in text, name
 
 
-def test_shell_completion_script_is_available(capsys) -> None:
+def test_shell_completion_script_is_available(capsys, monkeypatch) -> None:
     import pytest
 
+    # The shell named, not detected from the parent process (a test under nohup, cron or CI
+    # may have no shell to detect; typer documents this variable for that).
+    monkeypatch.setenv("_TYPER_COMPLETE_TEST_DISABLE_SHELL_DETECTION", "1")
     with pytest.raises(SystemExit) as done:  # typer's completion option exits by itself
         main(["--show-completion", "bash"])
     assert done.value.code in (0, None)
