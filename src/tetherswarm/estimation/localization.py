@@ -194,7 +194,15 @@ def localize_checked(
         X_pert = prior.X_GM + sd * rng.standard_normal(prior.X_GM.shape)
         X_pert[HOME] = 0.0
         starts.append((lp_robust, X_pert, f"robust joint from perturbation {k + 1}"))
+    # A start equal to one already tried (same method and options, same start, same
+    # readings; e.g. "robust" when the primary was robust already) gives the same solution.
+    seen: list[tuple[LocalizerParams, ArrayLike | None]] = (
+        [(params, None)] if valid is measurements else []
+    )
     for lp, X_start, source in starts:
+        if any(lp == lp_seen and X_start is X_seen for lp_seen, X_seen in seen):
+            continue
+        seen.append((lp, X_start))
         tried.append(again(lp, X_start, source))
     done = [t for t in tried if t is not None]
     passing = [(e, r) for e, r in done if r.ok]
