@@ -207,3 +207,21 @@ def test_a_body_radius_changes_nothing_where_no_obstacle_is_known() -> None:
     a.pop("timings")
     b.pop("timings")
     assert a == b
+
+
+def test_members_routed_through_one_corner_turn_first_though_they_stand_on_each_other() -> None:
+    from tetherswarm.control.stages import face_goals
+
+    world = World.create((-500, -500, 800, 500), obstacles=(Obstacle(BOX, True, "box"),))
+    X0 = np.zeros((3, 3))
+    X0[1] = [0.0, 100.0, -np.pi / 2]  # both face down, 2 mm apart
+    X0[2] = [2.0, 100.0, -np.pi / 2]
+    goals = {1: np.array([450.0, 0.0]), 2: np.array([450.0, 2.0])}  # behind the box
+    team, io = _team(world, X0)
+    assert face_goals(team, goals, tags=Tags("initial", 1))
+    assert io.commands[0].members.tolist() == [1, 2]
+    assert np.all(io.commands[0].distance == 0.0) and np.all(np.abs(io.commands[0].turn) > 0.5)
+    # Not routed (a clear straight leg), stacked members are not turned first: as before.
+    team, io = _team(World.create((-500, -500, 800, 500)), X0)
+    assert not face_goals(team, goals, tags=Tags("initial", 1))
+    assert io.commands == []
