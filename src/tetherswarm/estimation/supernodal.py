@@ -28,8 +28,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
-from scipy.linalg import cholesky, solve_triangular
 from scipy.linalg.blas import dsyrk
+from scipy.linalg.lapack import dpotrf, dtrtrs
 from scipy.sparse.csgraph import connected_components, shortest_path
 
 FloatArray = NDArray[np.float64]
@@ -178,6 +178,21 @@ class Symbolic:
         return int(sum(int(w[s]) * (int(w[s]) + len(self.below[s])) for s in range(len(w))))
 
 
+def _trsolve(L: FloatArray, b: FloatArray, trans: int = 0) -> FloatArray:
+    """Solve ``L x = b`` (``trans`` 1: ``L^T x = b``) for lower triangular ``L``.
+
+    By LAPACK ``trtrs`` as ``scipy.linalg.solve_triangular`` calls it (same results), without
+    its per-call checks.
+    """
+    if L.flags.f_contiguous:
+        x, info = dtrtrs(L, b, lower=1, trans=trans)
+    else:  # the transposed system: trtrs expects Fortran order
+        x, info = dtrtrs(L.T, b, lower=0, trans=1 - trans)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"triangular solve: singular at {info - 1}")
+    return np.asarray(x)
+
+
 class Factor:
     """Numeric supernodal Cholesky ``H[p][:, p] = L L^T`` of ``H + diag(shift)``.
 
@@ -212,14 +227,13 @@ class Factor:
             for c in sym.children[s]:
                 pc = pos[sym.below[c]]
                 flat[(pc[:, None] * r + pc[None, :]).reshape(-1)] += update.pop(c).reshape(-1)
-            try:
-                L_JJ = cholesky(F[:nj, :nj], lower=True, check_finite=False)
-            except np.linalg.LinAlgError:
-                raise
-            except ValueError as exc:  # pragma: no cover - scipy reports some failures so
-                raise np.linalg.LinAlgError(str(exc)) from exc
+            # LAPACK and BLAS directly (the routines scipy.linalg's cholesky and
+            # solve_triangular call, without their per-call checks: hundreds of fronts).
+            L_JJ, info = dpotrf(F[:nj, :nj], lower=1, clean=1)
+            if info != 0:
+                raise np.linalg.LinAlgError(f"supernode {s}: not positive definite ({info})")
             if len(b):
-                L_SJ = solve_triangular(L_JJ, F[nj:, :nj].T, lower=True, check_finite=False).T
+                L_SJ = _trsolve(L_JJ, F[nj:, :nj].T).T
                 # Only the lower triangle of a front is ever read (potrf, the block below).
                 U = dsyrk(-1.0, L_SJ, beta=1.0, c=F[nj:, nj:], lower=1)
                 update[s] = np.ascontiguousarray(U)
@@ -235,7 +249,7 @@ class Factor:
             j0, j1 = int(sym.start[s]), int(sym.start[s + 1])
             nj = j1 - j0
             L = self.L[s]
-            x[j0:j1] = solve_triangular(L[:nj], x[j0:j1], lower=True, check_finite=False)
+            x[j0:j1] = _trsolve(L[:nj], x[j0:j1])
             if len(sym.below[s]):
                 x[sym.below[s]] -= L[nj:] @ x[j0:j1]
         for s in range(sym.n_supernodes - 1, -1, -1):
@@ -244,7 +258,7 @@ class Factor:
             L = self.L[s]
             if len(sym.below[s]):
                 x[j0:j1] -= L[nj:].T @ x[sym.below[s]]
-            x[j0:j1] = solve_triangular(L[:nj], x[j0:j1], lower=True, trans="T", check_finite=False)
+            x[j0:j1] = _trsolve(L[:nj], x[j0:j1], trans=1)
         out = np.empty_like(x)
         out[sym.perm] = x
         return out
@@ -274,7 +288,7 @@ class Factor:
             nj = j1 - j0
             L = self.L[s]
             b = sym.below[s]
-            L_inv = solve_triangular(L[:nj], np.eye(nj), lower=True, check_finite=False)
+            L_inv = _trsolve(L[:nj], np.eye(nj))
             Z_JJ = L_inv.T @ L_inv
             if len(b):
                 B = L[nj:] @ L_inv
