@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 import types
@@ -16,13 +17,17 @@ from pydantic import (
     BeforeValidator,
     ConfigDict,
     Field,
+    GetCoreSchemaHandler,
+    GetJsonSchemaHandler,
     PrivateAttr,
     Strict,
     field_validator,
     model_validator,
 )
-from pydantic_core import PydanticCustomError
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import CoreSchema, PydanticCustomError, core_schema
 
+from tetherswarm import registry
 from tetherswarm.control.inchworm import InchwormParams
 from tetherswarm.control.params import ControllerParams
 from tetherswarm.estimation.integrity import IntegrityParams
@@ -95,6 +100,40 @@ Point = Annotated[tuple[Finite, Finite], _n_numbers(2, "[x, y]")]
 Bounds = Annotated[tuple[Finite, Finite, Finite, Finite], _n_numbers(4, "[xmin, ymin, xmax, ymax]")]
 
 
+class Registered:
+    """Field metadata: the value is a name registered as ``kind`` (:mod:`tetherswarm.registry`).
+
+    ``Annotated[str, Registered("estimator")]`` acts as the literal of the registered names,
+    asked of the registry when a file is read and when the JSON Schema is made, so a name
+    registered after this module was imported is accepted and listed. A refusal reads as a
+    literal's: ``must be 'joint' or 'paper', got 'kalman'``.
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+
+    def check(self, value: Any) -> Any:
+        """Return ``value`` if it is a registered name; raise a literal error otherwise."""
+        names = registry.names(self.kind)
+        if isinstance(value, str) and value in names:
+            return value
+        quoted = [repr(n) for n in names]
+        expected = " or ".join([", ".join(quoted[:-1]), quoted[-1]] if len(quoted) > 1 else quoted)
+        raise PydanticCustomError(
+            "literal_error", "Input should be {expected}", {"expected": expected}
+        )
+
+    def __get_pydantic_core_schema__(
+        self, source: Any, handler: GetCoreSchemaHandler
+    ) -> CoreSchema:
+        return core_schema.no_info_before_validator_function(self.check, handler(source))
+
+    def __get_pydantic_json_schema__(
+        self, schema: CoreSchema, handler: GetJsonSchemaHandler
+    ) -> JsonSchemaValue:
+        return {"enum": list(registry.names(self.kind)), "type": "string"}
+
+
 class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
@@ -154,11 +193,17 @@ class WorldSpec(_Spec):
 
 
 class SwarmSpec(_Spec):
-    """``swarm``: number of robots and the random-topology parameters [mm]."""
+    """``swarm``: number of robots, the random-topology parameters and the body radius [mm].
+
+    ``body_radius``: every member's body is a disc of this radius; routed moves keep it from
+    the known obstacles, and robots of a configuration must stand at least this far from every
+    obstacle. 0 (the default): members are points.
+    """
 
     n_robots: Annotated[Int, Field(ge=1, le=MAX_ROBOTS)] = 10
     topology_radius: Annotated[Finite, Field(ge=1.0)] = 75.0
     min_spacing: Annotated[Finite, Field(ge=0.0)] = 25.0
+    body_radius: Annotated[Finite, Field(ge=0.0, le=1000.0)] = _CONTROLLER.body_radius
 
     @model_validator(mode="after")
     def _spacing_fits(self) -> SwarmSpec:
@@ -370,7 +415,7 @@ class ControllerSpec(_Spec):
 
     max_error: Annotated[Finite, Field(ge=0.0)] = _CONTROLLER.max_error
     max_corrections: Annotated[Int, Field(ge=0, le=1000)] = _CONTROLLER.max_corrections
-    estimator: Literal["paper", "joint"] = _LOCALIZER.method  # type: ignore[assignment]
+    estimator: Annotated[str, Registered("estimator")] = _LOCALIZER.method
     robust: Bool = _LOCALIZER.robust
     sensor_feedback: Bool = _CONTROLLER.sensor_feedback
     max_sensor_corrections: Annotated[Int, Field(ge=0, le=1000)] = (
@@ -514,7 +559,9 @@ class Scenario(_Spec):
             motion=MotionModel(self.noise.motion.build()),
             sensing=self.noise.sensing.build(),
             planner=self.planner_params(),
-            controller=self.controller.build(),
+            controller=dataclasses.replace(
+                self.controller.build(), body_radius=self.swarm.body_radius
+            ),
             events=tuple(FaultEvent(e.kind, e.configuration, e.member) for e in self.events),
             faults=FaultRates(self.faults.sensor_failure_rate),
             inchworm=self.controller.inchworm.build(),
