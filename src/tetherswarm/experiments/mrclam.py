@@ -510,10 +510,13 @@ def score(
         if P is not None:
             # A position covariance that is not positive definite is no bound: its epoch
             # counts as not covered and is left out of the NEES mean.
+            # (Numerically singular counts as not positive definite: smallest eigenvalue at
+            # most 1e-12 of the largest.)
             Pp = P[ev, i, :2, :2]
-            pd = np.linalg.eigvalsh(0.5 * (Pp + Pp.transpose(0, 2, 1)))[:, 0] > 0.0
-            Pv = np.where(pd[:, None, None], Pp, np.eye(2))
-            nees = np.einsum("ka,kab,kb->k", e, np.linalg.inv(Pv), e)
+            w, V = np.linalg.eigh(0.5 * (Pp + Pp.transpose(0, 2, 1)))
+            pd = np.isfinite(w).all(axis=1) & (w[:, 0] > 1e-12 * np.abs(w[:, 1]))
+            w = np.where(pd[:, None], w, 1.0)
+            nees = np.sum(np.einsum("kab,ka->kb", V, e) ** 2 / w, axis=1)
             row["nees_position"] = float(np.mean(nees[pd])) if pd.any() else None
             row["nees_position_median"] = float(np.median(nees[pd])) if pd.any() else None
             row["coverage95"] = float(np.mean(pd & (nees <= CHI2_2_95)))
