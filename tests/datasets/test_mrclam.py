@@ -344,3 +344,21 @@ def test_ground_truth_gaps_are_not_scored(estimated) -> None:
     e = np.hypot(*(causal.x[ev, 1, :2] - truth[ev, 1, :2]).T)
     assert rows[1]["rmse_position_mm"] == pytest.approx(np.sqrt(np.mean(e**2)))
     assert np.isfinite([r["nees_position"] for r in rows]).all()
+
+
+def test_score_counts_a_singular_or_indefinite_covariance_as_no_bound() -> None:
+    # Four epochs, one robot, error (30, 40) mm: a 100 mm-sigma bound covers it, a singular
+    # and an indefinite covariance are no bound, a 10 mm one does not cover it.
+    t = np.arange(4.0)
+    truth = np.zeros((4, 1, 3))
+    X = np.zeros((4, 1, 3))
+    X[:, 0, :2] = [30.0, 40.0]
+    P = np.zeros((4, 1, 3, 3))
+    P[0, 0, :2, :2] = np.eye(2) * 100.0**2
+    P[1, 0, :2, :2] = [[1.0, 1.0], [1.0, 1.0]]
+    P[2, 0, :2, :2] = np.diag([1.0, -1.0])
+    P[3, 0, :2, :2] = np.eye(2) * 10.0**2
+    (row,) = score(t, truth, X, P, 0.0)
+    assert row["invalid_bound_fraction"] == pytest.approx(0.5)
+    assert row["coverage95"] == pytest.approx(0.25)
+    assert row["nees_position"] == pytest.approx((0.25 + 25.0) / 2)
