@@ -31,7 +31,7 @@ def main() -> int:
         shutil.copyfile(out / "final-tether.png", IMAGES / "demo-final-tether.png")
         shutil.copyfile(out / "errors.png", IMAGES / "demo-errors.png")
         numbers = {}
-        for strategy in ("tether", "open-loop", "static"):
+        for strategy in ("tether", "open-loop", "static", "inchworm"):
             r = json.loads((out / f"result-{strategy}.json").read_text())
             numbers[strategy] = {
                 "seed": r["seed"],
