@@ -132,7 +132,11 @@ def test_every_metric_of_the_committed_studies_lies_in_the_range_its_interval_as
         for r in json.loads(path.read_text())["rows"]:
             if r["mean"] is None:
                 continue
-            high = 1.0 if metric_range(r["metric"]) == "fraction" else np.inf
+            kind = metric_range(r["metric"])
+            high = 1.0 if kind == "fraction" else np.inf
             assert 0.0 <= r["mean"] <= high, (path.name, r)
+            if r.get("ci99") is not None and kind != "real":
+                lo, hi = r["ci99"]  # no interval leaves its metric's range
+                assert 0.0 <= lo <= r["mean"] <= hi <= high, (path.name, r)
             seen.add(r["metric"])
     assert {"success", "tether_connected", "p_m", "e_m", "crlb"} <= seen
