@@ -495,6 +495,25 @@ def measurement_model(
     return _reading_terms(ep, sel, x[k, i], x[k, np.where(j >= 0, j, 0)], noise)
 
 
+def _camera_terms(
+    noise: RecordedNoise, observer: IntArray, subject: IntArray, zb: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Return the calibrated range scale and bearing bias of readings (one model, used twice).
+
+    ``observer``: the observing robots' indices; ``subject``: the read subjects' barcode
+    numbers (1-based); ``zb``: the measured bearings in the image [rad].
+    """
+    c1, c2, c4 = noise.range_scale_bearing
+    d1, d3 = noise.bearing_distortion
+    scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[observer]
+             + np.asarray(noise.subject_range_scale)[subject - 1]
+             + c1 * zb + c2 * zb**2 + c4 * zb**4)
+    bias = (np.asarray(noise.bearing_bias, dtype=float)[observer]
+            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1]
+            + d1 * zb + d3 * zb**3)
+    return scale, bias
+
+
 def _reading_terms(
     ep: Epochs, sel: IntArray | slice, xo: FloatArray, xs: FloatArray, noise: RecordedNoise
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
@@ -516,14 +535,7 @@ def _reading_terms(
     nvec = np.stack([-d[:, 1], d[:, 0]], -1) / (r**2)[:, None]
     subject = ep.subject[sel]
     zb = z[:, 1]
-    c1, c2, c4 = noise.range_scale_bearing
-    d1, d3 = noise.bearing_distortion
-    scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[i]
-             + np.asarray(noise.subject_range_scale)[subject - 1]
-             + c1 * zb + c2 * zb**2 + c4 * zb**4)
-    bias = (np.asarray(noise.bearing_bias, dtype=float)[i]
-            + np.asarray(noise.subject_bearing_bias, dtype=float)[subject - 1]
-            + d1 * zb + d3 * zb**3)
+    scale, bias = _camera_terms(noise, i, subject, zb)
     pred_r = scale * r + noise.range_offset
     pred_b = np.arctan2(d[:, 1], d[:, 0]) - th_o + bias
     sig = np.stack(noise.reading_sigmas(r, subject, robot, i), -1)
@@ -900,8 +912,6 @@ def filter_paper(ep: Epochs, noise: RecordedNoise, *, gate: float | None = None,
     var = motion_variances(ep, noise)
     dts = np.diff(ep.t)
     starts = np.searchsorted(ep.k, np.arange(N + 1))
-    c1, c2, c4 = noise.range_scale_bearing
-    d1, d3 = noise.bearing_distortion
     for k in range(N):
         if k > 0:
             x5 = np.zeros((R, NX))
@@ -933,12 +943,7 @@ def filter_paper(ep: Epochs, noise: RecordedNoise, *, gate: float | None = None,
             weights[a:b] = ok
             if ok.any():
                 zr, zb, subj = ep.z[rows, 0], ep.z[rows, 1], ep.subject[rows]
-                scale = (1.0 + noise.range_scale + np.asarray(noise.observer_range_scale)[ii]
-                         + np.asarray(noise.subject_range_scale)[subj - 1]
-                         + c1 * zb + c2 * zb**2 + c4 * zb**4)
-                bias = (np.asarray(noise.bearing_bias, dtype=float)[ii]
-                        + np.asarray(noise.subject_bearing_bias, dtype=float)[subj - 1]
-                        + d1 * zb + d3 * zb**3)
+                scale, bias = _camera_terms(noise, ii, subj, zb)
                 rc = (zr - noise.range_offset) / scale
                 bc = wrap_angle(zb - bias)
                 sensing = SensingModel(
